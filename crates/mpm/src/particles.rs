@@ -1,0 +1,135 @@
+//! The particle set, stored as a structure of arrays.
+
+use crate::math::{Matrix, Position, Real, Vector};
+use serde::{Deserialize, Serialize};
+
+/// All particles of a simulation, one array per quantity (structure of arrays).
+///
+/// Indices are stable: particle `p` is `x[p]`, `v[p]`, … for the whole run, so callers can keep
+/// their own per-particle labels (the segment of a robot, say) in `group`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct ParticleSet<const D: usize> {
+    /// Position in m (always f64; see [`crate::math`]).
+    pub x: Vec<Position<D>>,
+    /// Velocity in m/s.
+    pub v: Vec<Vector<D>>,
+    /// APIC affine velocity matrix C in 1/s.
+    pub c: Vec<Matrix<D>>,
+    /// Deformation gradient F (identity at the start).
+    pub f: Vec<Matrix<D>>,
+    /// Mass in kg.
+    pub mass: Vec<Real>,
+    /// Reference volume in m³ (per unit depth, m², in 2D).
+    pub volume: Vec<Real>,
+    /// Referential remanent flux density B̃_r in T (zero for non-magnetic particles).
+    pub remanence: Vec<Vector<D>>,
+    /// Index into the simulation's material table.
+    pub material: Vec<u16>,
+    /// A clamped particle keeps its position and contributes no velocity of its own.
+    pub fixed: Vec<bool>,
+    /// A label the caller chooses (a robot's segment index); the engine never reads it.
+    pub group: Vec<u32>,
+}
+
+/// What a new particle starts with; see [`ParticleSet::push`].
+#[derive(Debug, Clone, Copy)]
+pub struct ParticleInit<const D: usize> {
+    /// Position in m.
+    pub position: Position<D>,
+    /// Initial velocity in m/s.
+    pub velocity: Vector<D>,
+    /// Reference volume in m³ (m² in 2D).
+    pub volume: Real,
+    /// Density in kg/m³; mass = density × volume.
+    pub density: Real,
+    /// Referential remanence B̃_r in T.
+    pub remanence: Vector<D>,
+    /// Index into the material table.
+    pub material: u16,
+    /// Clamped or free.
+    pub fixed: bool,
+    /// Caller's label.
+    pub group: u32,
+}
+
+impl<const D: usize> ParticleSet<D> {
+    /// An empty set.
+    pub fn new() -> Self {
+        Self {
+            x: Vec::new(),
+            v: Vec::new(),
+            c: Vec::new(),
+            f: Vec::new(),
+            mass: Vec::new(),
+            volume: Vec::new(),
+            remanence: Vec::new(),
+            material: Vec::new(),
+            fixed: Vec::new(),
+            group: Vec::new(),
+        }
+    }
+
+    /// Adds one particle at rest in its reference configuration (F = I, C = 0).
+    pub fn push(&mut self, p: ParticleInit<D>) {
+        self.x.push(p.position);
+        self.v.push(p.velocity);
+        self.c.push(Matrix::zeros());
+        self.f.push(Matrix::identity());
+        self.mass.push(p.density * p.volume);
+        self.volume.push(p.volume);
+        self.remanence.push(p.remanence);
+        self.material.push(p.material);
+        self.fixed.push(p.fixed);
+        self.group.push(p.group);
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Checks that every array has the same length.
+    pub(crate) fn consistent(&self) -> bool {
+        let n = self.x.len();
+        [
+            self.v.len(),
+            self.c.len(),
+            self.f.len(),
+            self.mass.len(),
+            self.volume.len(),
+            self.remanence.len(),
+            self.material.len(),
+            self.fixed.len(),
+            self.group.len(),
+        ]
+        .iter()
+        .all(|&l| l == n)
+    }
+
+    /// Total linear momentum Σ m v in kg·m/s (f64 sums).
+    pub fn linear_momentum(&self) -> nalgebra::SVector<f64, D> {
+        let mut p = nalgebra::SVector::<f64, D>::zeros();
+        for (m, v) in self.mass.iter().zip(&self.v) {
+            p += v.map(|c| c as f64) * *m as f64;
+        }
+        p
+    }
+
+    /// Mean position of the particles for which `select(p)` holds, in m; None if none do.
+    pub fn mean_position(&self, mut select: impl FnMut(usize) -> bool) -> Option<Position<D>> {
+        let mut sum = Position::<D>::zeros();
+        let mut n = 0usize;
+        for (p, x) in self.x.iter().enumerate() {
+            if select(p) {
+                sum += x;
+                n += 1;
+            }
+        }
+        (n > 0).then(|| sum / n as f64)
+    }
+}

@@ -1,0 +1,384 @@
+//! The simulation: parameters, state, one step, snapshot and restore.
+
+use crate::boundary::Boundary;
+use crate::constitutive::{ConstitutiveModel, Material};
+use crate::error::SimError;
+use crate::grid::Grid;
+use crate::math::{Real, Vector, MU0};
+use crate::particles::ParticleSet;
+use crate::timestep::{self, CflReport};
+use crate::transfer::{self, StepContext};
+use serde::{Deserialize, Serialize};
+
+/// An axis-aligned box of grid nodes whose velocity is held at zero (a clamp), in m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FixedRegion {
+    /// Lower corner, m, one value per axis.
+    pub min: Vec<f64>,
+    /// Upper corner, m, one value per axis.
+    pub max: Vec<f64>,
+}
+
+/// Everything that defines the numerical model apart from the particles.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimParams {
+    /// Grid spacing in m. The walker: 1e-4 (0.1 mm). Halving it quadruples (2D) or octuples (3D)
+    /// the work per unit volume and halves the stable step.
+    pub dx: f64,
+    /// Number of grid nodes along each axis of the domain, which starts at the origin; node i sits
+    /// at i·dx. The walker: 250 per axis (a 25 mm cube).
+    pub domain_nodes: Vec<usize>,
+    /// Time step in s. The walker: 7e-7. See [`Simulation::cfl_report`].
+    pub dt: f64,
+    /// Gravity in m/s², one value per axis. The walker: (0, 0, −9.81).
+    pub gravity: Vec<f64>,
+    /// Grid velocity damping γ in 1/s, applied as v ← v − γ·v·dt. The walker: 180. Larger values
+    /// make the body sluggish; 0 disables damping.
+    pub damping: f64,
+    /// Wall and floor rules.
+    pub boundary: Boundary,
+    /// Clamped regions of the grid.
+    #[serde(default)]
+    pub fixed_regions: Vec<FixedRegion>,
+    /// Largest accepted CFL number dt·c/dx (default 0.5). A larger step is refused before the run.
+    #[serde(default = "default_max_cfl")]
+    pub max_cfl: f64,
+}
+
+fn default_max_cfl() -> f64 {
+    timestep::DEFAULT_MAX_CFL
+}
+
+/// The complete state of a simulation: restoring it continues bit-identically.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot<const D: usize> {
+    /// The numerical parameters.
+    pub params: SimParams,
+    /// The material table.
+    pub materials: Vec<Material>,
+    /// All particle state.
+    pub particles: ParticleSet<D>,
+    /// Steps completed.
+    pub step: u64,
+}
+
+/// An explicit MLS-MPM simulation in `D` dimensions (2 or 3).
+///
+/// One simulation runs on one thread, so its results are bit-identical whatever thread pool the
+/// caller uses; parallelism belongs one level up (one simulation per core).
+#[derive(Debug, Clone)]
+pub struct Simulation<const D: usize> {
+    params: SimParams,
+    materials: Vec<Material>,
+    particles: ParticleSet<D>,
+    grid: Grid<D>,
+    step: u64,
+    bounds: ([i64; D], [i64; D]),
+    failed: Option<SimError>,
+    domain_nodes: [i64; D],
+    gravity: Vector<D>,
+    fixed_regions: Vec<([f64; D], [f64; D])>,
+}
+
+impl<const D: usize> Simulation<D> {
+    /// Validates the parameters and particles and builds the simulation.
+    pub fn new(
+        params: SimParams,
+        materials: Vec<Material>,
+        particles: ParticleSet<D>,
+    ) -> Result<Self, SimError> {
+        Self::from_snapshot(Snapshot {
+            params,
+            materials,
+            particles,
+            step: 0,
+        })
+    }
+
+    /// Rebuilds a simulation from a snapshot; stepping it continues exactly where it stopped.
+    pub fn from_snapshot(s: Snapshot<D>) -> Result<Self, SimError> {
+        if D != 2 && D != 3 {
+            return Err(SimError::invalid("dimension", D, "2 or 3"));
+        }
+        let p = &s.params;
+        if !(p.dx.is_finite() && p.dx > 0.0) {
+            return Err(SimError::invalid("dx", p.dx, "a finite length > 0 in m"));
+        }
+        if !(p.dt.is_finite() && p.dt > 0.0) {
+            return Err(SimError::invalid("dt", p.dt, "a finite time > 0 in s"));
+        }
+        if !(p.damping.is_finite() && p.damping >= 0.0 && p.damping * p.dt < 1.0) {
+            return Err(SimError::invalid(
+                "damping",
+                p.damping,
+                "finite, >= 0 and < 1/dt (1/s)",
+            ));
+        }
+        if p.domain_nodes.len() != D || p.domain_nodes.iter().any(|&n| n < 4) {
+            return Err(SimError::invalid(
+                "domain_nodes",
+                format!("{:?}", p.domain_nodes),
+                &format!("{D} values, each >= 4"),
+            ));
+        }
+        if p.gravity.len() != D || !p.gravity.iter().all(|g| g.is_finite()) {
+            return Err(SimError::invalid(
+                "gravity",
+                format!("{:?}", p.gravity),
+                &format!("{D} finite values in m/s^2"),
+            ));
+        }
+        for (name, rule) in [
+            ("boundary.floor", p.boundary.floor),
+            ("boundary.walls", p.boundary.walls),
+        ] {
+            rule.validate()
+                .map_err(|e| SimError::invalid(name, format!("{rule:?}"), &e))?;
+        }
+        if p.boundary.low_layers == 0 {
+            return Err(SimError::invalid("boundary.low_layers", 0, ">= 1"));
+        }
+        for (i, r) in p.fixed_regions.iter().enumerate() {
+            if r.min.len() != D || r.max.len() != D {
+                return Err(SimError::invalid(
+                    &format!("fixed_regions[{i}]"),
+                    format!("{r:?}"),
+                    &format!("min and max with {D} values each"),
+                ));
+            }
+        }
+        if s.materials.is_empty() {
+            return Err(SimError::invalid(
+                "materials",
+                "[]",
+                "at least one material",
+            ));
+        }
+        for (i, m) in s.materials.iter().enumerate() {
+            ConstitutiveModel::<D>::validate(m)
+                .map_err(|e| SimError::invalid(&format!("materials[{i}]"), format!("{m:?}"), &e))?;
+        }
+        let particles = &s.particles;
+        if particles.is_empty() || !particles.consistent() {
+            return Err(SimError::invalid(
+                "particles",
+                particles.len(),
+                "a non-empty, consistent set",
+            ));
+        }
+        for pi in 0..particles.len() {
+            if particles.material[pi] as usize >= s.materials.len() {
+                return Err(SimError::invalid(
+                    &format!("particles.material[{pi}]"),
+                    particles.material[pi],
+                    &format!("an index < {}", s.materials.len()),
+                ));
+            }
+            if !(particles.mass[pi] > 0.0 && particles.volume[pi] > 0.0) {
+                return Err(SimError::invalid(
+                    &format!("particle {pi} mass/volume"),
+                    format!("{}/{}", particles.mass[pi], particles.volume[pi]),
+                    "both > 0",
+                ));
+            }
+        }
+        let domain_nodes: [i64; D] = std::array::from_fn(|d| p.domain_nodes[d] as i64);
+        let gravity = Vector::<D>::from_fn(|d, _| p.gravity[d] as Real);
+        let fixed_regions = p
+            .fixed_regions
+            .iter()
+            .map(|r| {
+                (
+                    std::array::from_fn(|d| r.min[d]),
+                    std::array::from_fn(|d| r.max[d]),
+                )
+            })
+            .collect();
+        let mut sim = Simulation {
+            params: s.params,
+            materials: s.materials,
+            particles: s.particles,
+            grid: Grid::default(),
+            step: s.step,
+            bounds: ([0; D], [0; D]),
+            failed: None,
+            domain_nodes,
+            gravity,
+            fixed_regions,
+        };
+        sim.bounds = sim.particle_bounds()?;
+        let report = sim.cfl_report();
+        if report.cfl_number > sim.params.max_cfl {
+            return Err(SimError::invalid(
+                "dt",
+                sim.params.dt,
+                &format!(
+                    "a step with CFL number dt*c/dx <= {} (this dt gives {:.3}; stable dt <= {:.3e} s)",
+                    sim.params.max_cfl, report.cfl_number, report.dt_max
+                ),
+            ));
+        }
+        Ok(sim)
+    }
+
+    /// Stencil-base bounding box of the particles; an error if one is outside the domain.
+    fn particle_bounds(&self) -> Result<([i64; D], [i64; D]), SimError> {
+        let inv_dx = 1.0 / self.params.dx;
+        let mut lo = [i64::MAX; D];
+        let mut hi = [i64::MIN; D];
+        for (pi, x) in self.particles.x.iter().enumerate() {
+            if !x.iter().all(|c| c.is_finite()) {
+                return Err(SimError::NonFinite {
+                    step: self.step,
+                    time: self.time(),
+                    particle: pi,
+                    quantity: "position",
+                });
+            }
+            let base = transfer::stencil_base(x, inv_dx);
+            for d in 0..D {
+                if base[d] < 0 || base[d] + 2 > self.domain_nodes[d] - 1 {
+                    return Err(SimError::LeftDomain {
+                        step: self.step,
+                        time: self.time(),
+                        particle: pi,
+                        position: x.iter().copied().collect(),
+                    });
+                }
+                lo[d] = lo[d].min(base[d]);
+                hi[d] = hi[d].max(base[d]);
+            }
+        }
+        Ok((lo, hi))
+    }
+
+    /// Advances one time step under the applied uniform field `field` (T, one value per axis).
+    ///
+    /// On error the state is partly updated and the simulation refuses further steps.
+    pub fn step(&mut self, field: &Vector<D>) -> Result<(), SimError> {
+        if let Some(e) = &self.failed {
+            return Err(SimError::AlreadyFailed(Box::new(e.clone())));
+        }
+        let result = self.try_step(field);
+        if let Err(e) = &result {
+            self.failed = Some(e.clone());
+        }
+        result
+    }
+
+    fn try_step(&mut self, field: &Vector<D>) -> Result<(), SimError> {
+        let ctx = StepContext {
+            dx: self.params.dx as Real,
+            inv_dx: 1.0 / self.params.dx,
+            dt: self.params.dt as Real,
+            b_over_mu0: field * (1.0 / MU0) as Real,
+            gravity: self.gravity,
+            damping: self.params.damping as Real,
+            boundary: self.params.boundary,
+            domain_nodes: self.domain_nodes,
+            fixed_regions: self.fixed_regions.clone(),
+            step: self.step,
+            time: self.time(),
+        };
+        self.grid.fit(self.bounds.0, self.bounds.1);
+        transfer::particle_to_grid(&ctx, &self.particles, &self.materials, &mut self.grid)?;
+        transfer::update_grid(&ctx, &mut self.grid);
+        self.bounds = transfer::grid_to_particle(&ctx, &mut self.particles, &self.grid)?;
+        self.step += 1;
+        Ok(())
+    }
+
+    /// The complete state, for checkpoints.
+    pub fn snapshot(&self) -> Snapshot<D> {
+        Snapshot {
+            params: self.params.clone(),
+            materials: self.materials.clone(),
+            particles: self.particles.clone(),
+            step: self.step,
+        }
+    }
+
+    /// Steps completed.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Simulated time in s (steps × dt, not a running sum).
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.params.dt
+    }
+
+    /// The particles.
+    pub fn particles(&self) -> &ParticleSet<D> {
+        &self.particles
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &SimParams {
+        &self.params
+    }
+
+    /// The material table.
+    pub fn materials(&self) -> &[Material] {
+        &self.materials
+    }
+
+    /// The grid as left by the last step (node velocities after the grid update).
+    pub fn grid(&self) -> &Grid<D> {
+        &self.grid
+    }
+
+    /// The time-step safety figures for the current particles.
+    pub fn cfl_report(&self) -> CflReport {
+        let dx = self.params.dx;
+        let mut c_max: f64 = 0.0;
+        let mut v_max: f64 = 0.0;
+        let mut lo = [f64::MAX; D];
+        let mut hi = [f64::MIN; D];
+        for p in 0..self.particles.len() {
+            let density = self.particles.mass[p] as f64 / self.particles.volume[p] as f64;
+            let m = &self.materials[self.particles.material[p] as usize];
+            c_max = c_max.max(timestep::wave_speed::<D>(m, density));
+            v_max = v_max.max(self.particles.v[p].norm() as f64);
+            for d in 0..D {
+                lo[d] = lo[d].min(self.particles.x[p][d]);
+                hi[d] = hi[d].max(self.particles.x[p][d]);
+            }
+        }
+        let thinnest = (0..D).map(|d| hi[d] - lo[d]).fold(f64::MAX, f64::min);
+        CflReport {
+            wave_speed: c_max,
+            dt: self.params.dt,
+            cfl_number: self.params.dt * c_max / dx,
+            dt_max: timestep::stable_dt(c_max, v_max, dx, self.params.max_cfl),
+            max_cfl: self.params.max_cfl,
+            cells_across_thinnest: thinnest / dx,
+        }
+    }
+
+    /// Total angular momentum about the origin, Σ m x × v + the APIC spin term, in kg·m²/s.
+    ///
+    /// In 2D the result is the out-of-plane component in element 0. The APIC term Σ m (C·Dₚ)ᵀ
+    /// with the quadratic-spline inertia Dₚ = dx²/4·I makes APIC conserve it exactly.
+    pub fn angular_momentum(&self) -> [f64; 3] {
+        let mut l = [0.0f64; 3];
+        let d_p = self.params.dx * self.params.dx / 4.0;
+        for p in 0..self.particles.len() {
+            let m = self.particles.mass[p] as f64;
+            let x = &self.particles.x[p];
+            let v = self.particles.v[p].map(|c| c as f64);
+            let c = self.particles.c[p].map(|c| c as f64);
+            // Skew part of m·C·Dₚ contributes the particle's own spin.
+            if D == 2 {
+                l[0] += m * (x[0] * v[1] - x[1] * v[0]) + m * d_p * (c[(1, 0)] - c[(0, 1)]);
+            } else {
+                l[0] += m * (x[1] * v[2] - x[2] * v[1]) + m * d_p * (c[(2, 1)] - c[(1, 2)]);
+                l[1] += m * (x[2] * v[0] - x[0] * v[2]) + m * d_p * (c[(0, 2)] - c[(2, 0)]);
+                l[2] += m * (x[0] * v[1] - x[1] * v[0]) + m * d_p * (c[(1, 0)] - c[(0, 1)]);
+            }
+        }
+        l
+    }
+}
