@@ -68,3 +68,9 @@ fn rosenbrock_matches_pycma() {
     // pycma itself fails 1 of 21 seeds (local optimum near (-1, 1, ..., 1))
     check("rosen", 5425.0, 11, 2);
 }
+
+/// Fixed-seed golden test: seed 1 on the 10-D sphere needs exactly this many evaluations.
+#[test]
+fn golden_sphere_seed_1() {
+    assert_eq!(run("sphere", 1), (1450, true));
+}
