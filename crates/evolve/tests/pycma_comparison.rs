@@ -74,3 +74,26 @@ fn rosenbrock_matches_pycma() {
 fn golden_sphere_seed_1() {
     assert_eq!(run("sphere", 1), (1450, true));
 }
+
+/// The table of docs/optimizers.md (21 seeds):
+/// `cargo test -p magevo-evolve --release --test pycma_comparison -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn table_21_seeds() {
+    for name in ["sphere", "elli", "rosen"] {
+        let mut evals = vec![];
+        let mut fails = 0;
+        for seed in 1..=21 {
+            let (e, ok) = run(name, seed);
+            if ok {
+                evals.push(e)
+            } else {
+                fails += 1
+            }
+        }
+        println!(
+            "TABLE {name}: median {} failures {fails} evals {evals:?}",
+            median(evals.clone())
+        );
+    }
+}
