@@ -1,0 +1,115 @@
+//! Correctness guard for performance work: steps the 2D and 3D walker blocks for 2000 steps
+//! on the floor under a strong, time-varying field and prints an FNV-1a hash of the particle state
+//! (x, v, C, F bit patterns) and the mean position, velocity and deformation.
+//!
+//! `cargo run -p magevo-mpm --release --example reference_check` — compare the mean values before
+//! and after a change (they must agree to about 1e-6 relative; the hash changes whenever a float
+//! sum is reordered, and is equal only for bit-identical results).
+use magevo_mpm::*;
+
+fn block<const D: usize>(n_per_axis: [usize; D], lo: [f64; D], size: [f64; D]) -> ParticleSet<D> {
+    let mut ps = ParticleSet::new();
+    let total: usize = n_per_axis.iter().product();
+    let vol = size.iter().product::<f64>() / total as f64;
+    for k in 0..total {
+        let mut r = k;
+        let mut x = Position::<D>::zeros();
+        for d in (0..D).rev() {
+            let i = r % n_per_axis[d];
+            r /= n_per_axis[d];
+            x[d] = lo[d] + (i as f64 + 0.5) * size[d] / n_per_axis[d] as f64;
+        }
+        let mut br = Vector::<D>::zeros();
+        // Remanence along the strip's length, flipped in the middle (a bending pattern).
+        br[D - 2] = if x[D - 2] < lo[D - 2] + 0.5 * size[D - 2] {
+            0.0778
+        } else {
+            -0.0778
+        };
+        ps.push(ParticleInit {
+            position: x,
+            velocity: Vector::zeros(),
+            volume: vol as Real,
+            density: 1860.0,
+            remanence: br,
+            material: 0,
+            fixed: false,
+            group: 0,
+        });
+    }
+    ps
+}
+
+struct Fnv(u64);
+impl Fnv {
+    fn add(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 ^= *b as u64;
+            self.0 = self.0.wrapping_mul(0x100_0000_01b3);
+        }
+    }
+}
+
+fn run<const D: usize>(ps: ParticleSet<D>, steps: usize) {
+    let mut gravity = vec![0.0; D];
+    gravity[D - 1] = -9.81;
+    let params = SimParams {
+        dx: 1e-4,
+        domain_nodes: vec![250; D],
+        dt: 7e-7,
+        gravity,
+        damping: 180.0,
+        boundary: Boundary::default(),
+        fixed_regions: vec![],
+        max_cfl: 0.5,
+    };
+    let mat = Material::NeoHookean(NeoHookean::new(28166.0, 20.0 * 28166.0));
+    let mut sim = Simulation::new(params, vec![mat], ps).unwrap();
+    for s in 0..steps {
+        let t = s as f64 * 7e-7;
+        let ang = 2.0 * std::f64::consts::PI * 200.0 * t;
+        let mut b = Vector::<D>::zeros();
+        b[D - 2] = (0.02 * ang.cos()) as Real;
+        b[D - 1] = (0.02 * ang.sin()) as Real;
+        sim.step(&b).unwrap();
+    }
+    let p = sim.particles();
+    let mut h = Fnv(0xcbf2_9ce4_8422_2325);
+    let (mut mv, mut mf) = (vec![0.0f64; D], vec![0.0f64; D * D]);
+    for i in 0..p.len() {
+        for d in 0..D {
+            h.add(&p.x[i][d].to_bits().to_le_bytes());
+            h.add(&p.v[i][d].to_bits().to_le_bytes());
+            mv[d] += p.v[i][d] as f64 / p.len() as f64;
+        }
+        for k in 0..D * D {
+            h.add(&p.c[i][k].to_bits().to_le_bytes());
+            h.add(&p.f[i][k].to_bits().to_le_bytes());
+            mf[k] += p.f[i][k] as f64 / p.len() as f64;
+        }
+    }
+    let mx = p.mean_position(|_| true).unwrap();
+    println!(
+        "{D}D particles {} steps {steps}: hash {:016x}",
+        p.len(),
+        h.0
+    );
+    println!("  mean x {:?}", mx.iter().collect::<Vec<_>>());
+    println!("  mean v {mv:?}");
+    println!("  mean F {mf:?}");
+}
+
+fn main() {
+    run(
+        block::<3>(
+            [15, 76, 9],
+            [3.0e-3, 3.8e-3, 0.15e-3],
+            [1.5e-3, 3.7e-3, 0.185e-3],
+        ),
+        2000,
+    );
+    run(
+        block::<2>([76, 9], [3.8e-3, 0.15e-3], [3.7e-3, 0.185e-3]),
+        2000,
+    );
+}
