@@ -259,6 +259,9 @@ impl Ga {
     pub fn options(&self) -> &GaOptions {
         &self.options
     }
+    pub fn dim(&self) -> usize {
+        self.n
+    }
     /// The current population (for the pending generation: with its not-yet-evaluated members).
     pub fn population(&self) -> &[Vec<f64>] {
         &self.population
@@ -453,7 +456,6 @@ impl Optimizer for Ga {
         } else {
             None
         };
-        let _ = self.n;
         self.breed();
         Ok(report)
     }

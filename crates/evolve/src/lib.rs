@@ -41,6 +41,30 @@
 //! * [`test_functions`]: sphere, ellipsoid, Rosenbrock, Rastrigin, cigar, tablet, Ackley, ...
 //! * [`error`]: the error type.
 //!
+//! ## Example
+//!
+//! ```
+//! use magevo_evolve::*;
+//! let dim = 18;
+//! let mut solver = Solver::new(
+//!     &SolverConfig::Cmaes(CmaEsOptions { popsize: Some(12), max_generations: Some(5),
+//!                                        no_convergence_stop: true, ..Default::default() }),
+//!     &RestartConfig::None,
+//!     dim,
+//!     Some(Bounds::uniform(dim, -1.0, 1.0).unwrap()),
+//!     X0::UniformInBounds,
+//!     42,
+//! ).unwrap();
+//! while solver.termination().is_none() {
+//!     let ask = solver.ask().unwrap();
+//!     let fitness: Vec<f64> = ask.candidates.iter().map(|x| test_functions::sphere(x)).collect();
+//!     let report = solver.tell(ask.generation, &fitness).unwrap();
+//!     let checkpoint = solver.to_json();          // store it; Solver::from_json resumes
+//!     # let _ = (report, checkpoint);
+//! }
+//! assert_eq!(solver.generation(), 5);
+//! ```
+//!
 //! ## Random streams
 //!
 //! Every random stream is a `rand_chacha::ChaCha8Rng` seeded with `seed_from_u64(seed)`.
