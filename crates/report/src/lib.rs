@@ -8,4 +8,6 @@
 //!
 //! This crate knows nothing of physics or optimization: it takes plain data.
 
+pub mod anim;
 pub mod files;
+pub mod plot;

@@ -1,0 +1,843 @@
+//! The figures of the thesis (§6 of the spec), each written as `<base>.png` and `<base>.svg`.
+//!
+//! Fonts: DejaVu Sans is bundled (no system fonts needed) and registered as `sans-serif`.
+
+use crate::files::{atomic_write, FieldSeries, GenerationRow, Trajectory};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+use std::collections::BTreeMap;
+use std::io;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static FONT_ONCE: Once = Once::new();
+
+/// Registers the bundled DejaVu Sans as plotters' `sans-serif` (idempotent). Every drawing
+/// function here calls it; call it yourself before drawing with plotters elsewhere.
+pub fn ensure_font() {
+    FONT_ONCE.call_once(|| {
+        for style in [FontStyle::Normal, FontStyle::Bold] {
+            if register_font("sans-serif", style, FONT).is_err() {
+                panic!("bundled DejaVuSans.ttf is not a valid font");
+            }
+        }
+    });
+}
+
+/// The two files a figure is written to.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct PlotFiles {
+    pub png: PathBuf,
+    pub svg: PathBuf,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("drawing failed: {0}")]
+    Draw(String),
+    #[error("PNG encoding failed: {0}")]
+    Encode(String),
+}
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {
+    fn from(e: DrawingAreaErrorKind<E>) -> Self {
+        PlotError::Draw(e.to_string())
+    }
+}
+
+type R = Result<(), PlotError>;
+
+fn with_ext(base: &Path, ext: &str) -> PathBuf {
+    let mut s = base.as_os_str().to_os_string();
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
+/// Encodes an RGB8 buffer as PNG bytes.
+pub(crate) fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, PlotError> {
+    use image::ImageEncoder;
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(rgb, w, h, image::ExtendedColorType::Rgb8)
+        .map_err(|e| PlotError::Encode(e.to_string()))?;
+    Ok(out)
+}
+
+/// Runs `$draw(&root)` on a bitmap and on an SVG backend and writes both files atomically.
+macro_rules! render {
+    ($base:expr, $size:expr, $draw:expr) => {{
+        ensure_font();
+        let base: &Path = $base;
+        let (w, h): (u32, u32) = $size;
+        let mut buf = vec![255u8; (w as usize) * (h as usize) * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+            root.fill(&WHITE)?;
+            $draw(&root)?;
+            root.present()?;
+        }
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+            root.fill(&WHITE)?;
+            $draw(&root)?;
+            root.present()?;
+        }
+        let png = with_ext(base, "png");
+        let svgp = with_ext(base, "svg");
+        let bytes = encode_png(&buf, w, h)?;
+        atomic_write(&png, &bytes).map_err(|source| PlotError::Io {
+            path: png.clone(),
+            source,
+        })?;
+        atomic_write(&svgp, svg.as_bytes()).map_err(|source| PlotError::Io {
+            path: svgp.clone(),
+            source,
+        })?;
+        Ok(PlotFiles { png, svg: svgp })
+    }};
+}
+
+// ---------------------------------------------------------------------------------------------
+// Colours
+// ---------------------------------------------------------------------------------------------
+
+fn hsv(h_deg: f64, s: f64, v: f64) -> [u8; 3] {
+    let h = h_deg.rem_euclid(360.0) / 60.0;
+    let c = v * s;
+    let x = c * (1.0 - (h % 2.0 - 1.0).abs());
+    let (r, g, b) = match h as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    let to = |u: f64| ((u + m).clamp(0.0, 1.0) * 255.0).round() as u8;
+    [to(r), to(g), to(b)]
+}
+
+/// Colour of a magnetization (or any y–z vector): the hue is the angle atan2(z, y) (0° = +y red,
+/// 90° = +z yellow-green, 180° = −y cyan, 270° = −z violet); saturation and value grow with the
+/// magnitude, saturating at 1 (|B_r|), so a zero vector is mid grey.
+pub fn direction_color(y: f64, z: f64) -> [u8; 3] {
+    let m = (y * y + z * z).sqrt();
+    if !m.is_finite() {
+        return [128, 128, 128];
+    }
+    let t = m.clamp(0.0, 1.0);
+    let hue = z.atan2(y).to_degrees();
+    hsv(hue, t, 0.6 + 0.35 * t)
+}
+
+/// Perceptually ordered colour map (viridis-like) for t in [0, 1].
+pub fn sequential_color(t: f64) -> [u8; 3] {
+    const STOPS: [[f64; 3]; 6] = [
+        [68.0, 1.0, 84.0],
+        [65.0, 68.0, 135.0],
+        [42.0, 120.0, 142.0],
+        [34.0, 168.0, 132.0],
+        [122.0, 209.0, 81.0],
+        [253.0, 231.0, 37.0],
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = t * (STOPS.len() - 1) as f64;
+    let i = (x.floor() as usize).min(STOPS.len() - 2);
+    let f = x - i as f64;
+    let mut out = [0u8; 3];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = (STOPS[i][k] * (1.0 - f) + STOPS[i + 1][k] * f).round() as u8;
+    }
+    out
+}
+
+fn rgb(c: [u8; 3]) -> RGBColor {
+    RGBColor(c[0], c[1], c[2])
+}
+
+fn series_color(i: usize) -> RGBColor {
+    const C: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    C[i % C.len()]
+}
+
+// ---------------------------------------------------------------------------------------------
+// Small helpers
+// ---------------------------------------------------------------------------------------------
+
+fn finite_range(vals: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for v in vals {
+        if v.is_finite() {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
+fn padded((lo, hi): (f64, f64), frac: f64) -> (f64, f64) {
+    let span = hi - lo;
+    if span <= 1e-12 {
+        let d = if lo.abs() > 1e-12 {
+            lo.abs() * 0.1
+        } else {
+            1.0
+        };
+        (lo - d, hi + d)
+    } else {
+        (lo - span * frac, hi + span * frac)
+    }
+}
+
+fn no_data<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, why: &str) -> R {
+    let (w, h) = root.dim_in_pixel();
+    root.draw(&Text::new(
+        title.to_string(),
+        (20, 20),
+        ("sans-serif", 22).into_font(),
+    ))?;
+    root.draw(&Text::new(
+        why.to_string(),
+        (w as i32 / 2 - 60, h as i32 / 2),
+        ("sans-serif", 18)
+            .into_font()
+            .color(&RGBColor(120, 120, 120)),
+    ))?;
+    Ok(())
+}
+
+/// Per generation: (generation, mean, min, max) of best_so_far_mm over the runs that have it.
+fn aggregate(runs: &[&[GenerationRow]]) -> Vec<(f64, f64, f64, f64)> {
+    let mut by_gen: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    for rows in runs {
+        for r in rows.iter() {
+            if r.best_so_far_mm.is_finite() {
+                by_gen
+                    .entry(r.generation)
+                    .or_default()
+                    .push(r.best_so_far_mm);
+            }
+        }
+    }
+    by_gen
+        .into_iter()
+        .map(|(g, v)| {
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (g as f64, mean, lo, hi)
+        })
+        .collect()
+}
+
+const SIZE: (u32, u32) = (900, 560);
+
+// ---------------------------------------------------------------------------------------------
+// Fitness per generation (Fig. 4.1 / 4.2 / 4.4)
+// ---------------------------------------------------------------------------------------------
+
+/// Best-so-far fitness per generation for each seed (thin lines), their mean (thick), the min–max
+/// band over seeds (shaded) and the human design (dashed). Thesis Fig. 4.1/4.2/4.4.
+pub fn fitness_per_generation(
+    runs: &[(&str, &[GenerationRow])],
+    human_mm: Option<f64>,
+    title: &str,
+    base: &Path,
+) -> Result<PlotFiles, PlotError> {
+    render!(base, SIZE, |root| draw_fitness(root, runs, human_mm, title))
+}
+
+fn draw_fitness<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    runs: &[(&str, &[GenerationRow])],
+    human_mm: Option<f64>,
+    title: &str,
+) -> R {
+    let all: Vec<&[GenerationRow]> = runs.iter().map(|(_, r)| *r).collect();
+    let agg = aggregate(&all);
+    let Some(xr) = finite_range(agg.iter().map(|a| a.0)) else {
+        return no_data(root, title, "no generations recorded");
+    };
+    let yr = finite_range(
+        agg.iter()
+            .flat_map(|a| [a.2, a.3])
+            .chain(human_mm.filter(|h| h.is_finite())),
+    )
+    .unwrap_or((0.0, 1.0));
+    let (x0, x1) = if xr.1 > xr.0 {
+        xr
+    } else {
+        (xr.0 - 0.5, xr.1 + 0.5)
+    };
+    let (y0, y1) = padded(yr, 0.08);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc("generation")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_desc("best fitness so far (mm)")
+        .axis_desc_style(("sans-serif", 16))
+        .label_style(("sans-serif", 13))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+
+    // min–max band
+    let band_color = RGBColor(31, 119, 180).mix(0.15);
+    if runs.len() > 1 && agg.len() > 1 {
+        let mut poly: Vec<(f64, f64)> = agg.iter().map(|a| (a.0, a.3)).collect();
+        poly.extend(agg.iter().rev().map(|a| (a.0, a.2)));
+        chart
+            .draw_series(std::iter::once(Polygon::new(poly, band_color.filled())))?
+            .label("min–max over seeds")
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 20, y + 5)], band_color.filled())
+            });
+    }
+    for (i, (label, rows)) in runs.iter().enumerate() {
+        let c = series_color(i);
+        let pts: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.best_so_far_mm.is_finite())
+            .map(|r| (r.generation as f64, r.best_so_far_mm))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(pts, c.mix(0.85).stroke_width(1)))?
+            .label(label.to_string())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    if runs.len() > 1 {
+        chart
+            .draw_series(LineSeries::new(
+                agg.iter().map(|a| (a.0, a.1)),
+                BLACK.stroke_width(3),
+            ))?
+            .label(format!("mean of {} seeds", runs.len()))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(3)));
+    }
+    draw_human(&mut chart, human_mm, x0, x1)?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(("sans-serif", 13))
+        .draw()?;
+    Ok(())
+}
+
+fn draw_human<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    human_mm: Option<f64>,
+    x0: f64,
+    x1: f64,
+) -> R {
+    if let Some(h) = human_mm.filter(|h| h.is_finite()) {
+        let style = RGBColor(200, 30, 30).stroke_width(2);
+        chart
+            .draw_series(DashedLineSeries::new(vec![(x0, h), (x1, h)], 10, 6, style))?
+            .label(format!("human design ({h:.3} mm)"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Comparison of means (Fig. 4.3)
+// ---------------------------------------------------------------------------------------------
+
+/// Mean best-so-far fitness per generation for each group of runs (with a light min–max band) and
+/// the human design line. Thesis Fig. 4.3 (CMA-ES vs GA).
+pub fn compare_means(
+    groups: &[(&str, Vec<&[GenerationRow]>)],
+    human_mm: Option<f64>,
+    title: &str,
+    base: &Path,
+) -> Result<PlotFiles, PlotError> {
+    render!(base, SIZE, |root| draw_compare(
+        root, groups, human_mm, title
+    ))
+}
+
+fn draw_compare<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    groups: &[(&str, Vec<&[GenerationRow]>)],
+    human_mm: Option<f64>,
+    title: &str,
+) -> R {
+    let aggs: Vec<Vec<(f64, f64, f64, f64)>> = groups.iter().map(|(_, r)| aggregate(r)).collect();
+    let Some(xr) = finite_range(aggs.iter().flatten().map(|a| a.0)) else {
+        return no_data(root, title, "no generations recorded");
+    };
+    let yr = finite_range(
+        aggs.iter()
+            .flatten()
+            .flat_map(|a| [a.2, a.3])
+            .chain(human_mm.filter(|h| h.is_finite())),
+    )
+    .unwrap_or((0.0, 1.0));
+    let (x0, x1) = if xr.1 > xr.0 {
+        xr
+    } else {
+        (xr.0 - 0.5, xr.1 + 0.5)
+    };
+    let (y0, y1) = padded(yr, 0.08);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc("generation")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_desc("mean best fitness so far (mm)")
+        .axis_desc_style(("sans-serif", 16))
+        .label_style(("sans-serif", 13))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for (i, agg) in aggs.iter().enumerate() {
+        if agg.len() > 1 && groups[i].1.len() > 1 {
+            let mut poly: Vec<(f64, f64)> = agg.iter().map(|a| (a.0, a.3)).collect();
+            poly.extend(agg.iter().rev().map(|a| (a.0, a.2)));
+            chart.draw_series(std::iter::once(Polygon::new(
+                poly,
+                series_color(i).mix(0.12).filled(),
+            )))?;
+        }
+    }
+    for (i, agg) in aggs.iter().enumerate() {
+        let c = series_color(i);
+        chart
+            .draw_series(LineSeries::new(
+                agg.iter().map(|a| (a.0, a.1)),
+                c.stroke_width(3),
+            ))?
+            .label(format!(
+                "{} (mean of {} run{}; band: min–max)",
+                groups[i].0,
+                groups[i].1.len(),
+                if groups[i].1.len() == 1 { "" } else { "s" }
+            ))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    }
+    draw_human(&mut chart, human_mm, x0, x1)?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(("sans-serif", 13))
+        .draw()?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Design arrows (Fig. 4.5)
+// ---------------------------------------------------------------------------------------------
+
+fn draw_arrow<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    tail: (f64, f64),
+    head: (f64, f64),
+    color: RGBColor,
+    width: u32,
+    head_len: f64,
+) -> R {
+    let (dx, dy) = (head.0 - tail.0, head.1 - tail.1);
+    let len = (dx * dx + dy * dy).sqrt();
+    let p = |x: f64, y: f64| (x.round() as i32, y.round() as i32);
+    if len < 1.0 {
+        root.draw(&Circle::new(p(head.0, head.1), 2, color.filled()))?;
+        return Ok(());
+    }
+    let (ux, uy) = (dx / len, dy / len);
+    let hl = head_len.min(len * 0.6);
+    let base = (head.0 - ux * hl, head.1 - uy * hl);
+    let hw = hl * 0.5;
+    root.draw(&PathElement::new(
+        vec![p(tail.0, tail.1), p(base.0, base.1)],
+        color.stroke_width(width),
+    ))?;
+    root.draw(&Polygon::new(
+        vec![
+            p(head.0, head.1),
+            p(base.0 - uy * hw, base.1 + ux * hw),
+            p(base.0 + uy * hw, base.1 - ux * hw),
+        ],
+        color.filled(),
+    ))?;
+    Ok(())
+}
+
+/// One row per design, one arrow per segment drawn in the y–z plane (y right, z up), arrow colour
+/// by magnitude (with a colour bar), each segment's cell tinted with [`direction_color`]. Include
+/// the human design as one of the rows. Thesis Fig. 4.5.
+pub fn design_arrows(
+    rows: &[(String, Vec<[f64; 2]>)],
+    base: &Path,
+) -> Result<PlotFiles, PlotError> {
+    let segs = rows.iter().map(|r| r.1.len()).max().unwrap_or(0).max(1);
+    let max_label = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
+    let label_w = ((max_label as f64 * 7.6) as u32 + 24).clamp(140, 440);
+    let cell = 64u32;
+    let bar_w = 110u32;
+    let top = 70u32;
+    let w = (label_w + segs as u32 * cell + bar_w).max(600);
+    let h = top + rows.len().max(1) as u32 * cell + 30;
+    render!(base, (w, h), |root| draw_designs(
+        root, rows, segs, label_w, cell, top, bar_w
+    ))
+}
+
+fn draw_designs<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[(String, Vec<[f64; 2]>)],
+    segs: usize,
+    label_w: u32,
+    cell: u32,
+    top: u32,
+    bar_w: u32,
+) -> R {
+    let (w, h) = root.dim_in_pixel();
+    let grey = RGBColor(110, 110, 110);
+    root.draw(&Text::new(
+        "Magnetization per segment (y → walking direction, z ↑)",
+        (12, 10),
+        ("sans-serif", 20).into_font(),
+    ))?;
+    let max_mag = rows
+        .iter()
+        .flat_map(|r| r.1.iter())
+        .map(|m| (m[0] * m[0] + m[1] * m[1]).sqrt())
+        .filter(|m| m.is_finite())
+        .fold(2f64.sqrt(), f64::max);
+    let c = cell as i32;
+    let x0 = label_w as i32;
+    let y0 = top as i32;
+    // segment indices
+    for i in 0..segs {
+        root.draw(&Text::new(
+            format!("{i}"),
+            (x0 + i as i32 * c + c / 2 - 4, y0 - 22),
+            ("sans-serif", 13).into_font().color(&grey),
+        ))?;
+    }
+    root.draw(&Text::new(
+        "segment (back → front)",
+        (x0, y0 - 42),
+        ("sans-serif", 13).into_font().color(&grey),
+    ))?;
+    if rows.is_empty() {
+        root.draw(&Text::new("no designs", (x0, y0 + 20), ("sans-serif", 16)))?;
+    }
+    for (r, (label, mags)) in rows.iter().enumerate() {
+        let ry = y0 + r as i32 * c;
+        root.draw(&Text::new(
+            label.clone(),
+            (10, ry + c / 2 - 8),
+            ("sans-serif", 14).into_font(),
+        ))?;
+        for (i, m) in mags.iter().enumerate() {
+            let cx = x0 + i as i32 * c;
+            let tint = rgb(direction_color(m[0], m[1])).mix(0.22);
+            root.draw(&Rectangle::new(
+                [(cx + 1, ry + 1), (cx + c - 1, ry + c - 1)],
+                tint.filled(),
+            ))?;
+            root.draw(&Rectangle::new(
+                [(cx + 1, ry + 1), (cx + c - 1, ry + c - 1)],
+                RGBColor(200, 200, 200).stroke_width(1),
+            ))?;
+            let mag = (m[0] * m[0] + m[1] * m[1]).sqrt();
+            if !mag.is_finite() {
+                continue;
+            }
+            let scale = 0.42 * cell as f64; // pixels per unit |B_r|
+            let (ccx, ccy) = (cx as f64 + c as f64 / 2.0, ry as f64 + c as f64 / 2.0);
+            let (vx, vy) = (m[0] * scale, -m[1] * scale);
+            let color = rgb(sequential_color(mag / max_mag));
+            draw_arrow(
+                root,
+                (ccx - vx / 2.0, ccy - vy / 2.0),
+                (ccx + vx / 2.0, ccy + vy / 2.0),
+                color,
+                3,
+                11.0,
+            )?;
+        }
+    }
+    // colour bar
+    let bx = (w - bar_w) as i32 + 24;
+    let by0 = y0;
+    let by1 = (h as i32 - 40).max(y0 + 60);
+    let n = (by1 - by0).max(1);
+    for k in 0..n {
+        let t = 1.0 - k as f64 / n as f64;
+        root.draw(&Rectangle::new(
+            [(bx, by0 + k), (bx + 16, by0 + k + 1)],
+            rgb(sequential_color(t)).filled(),
+        ))?;
+    }
+    root.draw(&Rectangle::new(
+        [(bx, by0), (bx + 16, by1)],
+        BLACK.stroke_width(1),
+    ))?;
+    for (t, v) in [(0.0, 0.0), (0.5, max_mag / 2.0), (1.0, max_mag)] {
+        let y = by1 - (t * (by1 - by0) as f64) as i32;
+        root.draw(&Text::new(
+            format!("{v:.2}"),
+            (bx + 20, y - 7),
+            ("sans-serif", 12).into_font(),
+        ))?;
+    }
+    root.draw(&Text::new(
+        "|B_r| (units of 0.0778 T)",
+        (bx - 30, by1 + 12),
+        ("sans-serif", 11).into_font().color(&grey),
+    ))?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Field components (Fig. 3.5)
+// ---------------------------------------------------------------------------------------------
+
+/// B_y, B_z and |B| (and B_x when it is not zero) in mT against time. Thesis Fig. 3.5.
+pub fn field_components(series: &FieldSeries, base: &Path) -> Result<PlotFiles, PlotError> {
+    render!(base, SIZE, |root| draw_field(root, series))
+}
+
+fn draw_field<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &FieldSeries) -> R {
+    let title = "Applied field";
+    let n = s.t_s.len().min(s.b_mt.len());
+    let mag = |b: &[f64; 3]| (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+    let Some(xr) = finite_range(s.t_s[..n].iter().copied()) else {
+        return no_data(root, title, "no field samples");
+    };
+    let yr = finite_range(
+        s.b_mt[..n]
+            .iter()
+            .flat_map(|b| [b[0], b[1], b[2], mag(b)])
+            .chain([0.0]),
+    )
+    .unwrap_or((0.0, 1.0));
+    let (x0, x1) = if xr.1 > xr.0 {
+        xr
+    } else {
+        (xr.0 - 0.5, xr.1 + 0.5)
+    };
+    let (y0, y1) = padded(yr, 0.08);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc("time t (s)")
+        .y_desc("field (mT)")
+        .axis_desc_style(("sans-serif", 16))
+        .label_style(("sans-serif", 13))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    let pts = |f: &dyn Fn(&[f64; 3]) -> f64| -> Vec<(f64, f64)> {
+        s.t_s[..n]
+            .iter()
+            .zip(&s.b_mt[..n])
+            .map(|(t, b)| (*t, f(b)))
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .collect()
+    };
+    type Line<'a> = (&'a str, Vec<(f64, f64)>, RGBColor, u32);
+    let mut lines: Vec<Line> = Vec::new();
+    if s.b_mt[..n].iter().any(|b| b[0] != 0.0) {
+        lines.push(("B_x", pts(&|b| b[0]), series_color(2), 2));
+    }
+    lines.push(("B_y", pts(&|b| b[1]), series_color(0), 2));
+    lines.push(("B_z", pts(&|b| b[2]), series_color(3), 2));
+    lines.push(("|B|", pts(&|b| mag(b)), BLACK, 1));
+    for (name, p, c, wdt) in lines {
+        chart
+            .draw_series(LineSeries::new(p, c.stroke_width(wdt)))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(("sans-serif", 13))
+        .draw()?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Filmstrip of the gait (Fig. 3.3)
+// ---------------------------------------------------------------------------------------------
+
+/// `frames` evenly spaced indices into `0..n` (first and last included).
+pub(crate) fn frame_indices(n: usize, frames: usize) -> Vec<usize> {
+    if n == 0 || frames == 0 {
+        return vec![];
+    }
+    if frames == 1 || n == 1 {
+        return vec![n - 1];
+    }
+    let k = frames.min(n);
+    (0..k)
+        .map(|j| ((j as f64) * (n - 1) as f64 / (k - 1) as f64).round() as usize)
+        .collect()
+}
+
+/// The gait: for each trajectory one panel, the strip drawn as a polyline through the segment
+/// (y, z) centres at `frames` evenly spaced times, coloured by time, with the floor at z = 0. All
+/// panels share their axes; the vertical axis is exaggerated (its label gives the factor) so that a
+/// 0.185 mm strip walking a few mm stays readable. Thesis Fig. 3.3.
+pub fn filmstrip(
+    trajectories: &[(&str, &Trajectory)],
+    frames: usize,
+    base: &Path,
+) -> Result<PlotFiles, PlotError> {
+    let panel_h = 280u32;
+    let h = (trajectories.len().max(1) as u32 * panel_h).max(300);
+    render!(base, (900, h), |root| draw_filmstrip(
+        root,
+        trajectories,
+        frames
+    ))
+}
+
+fn draw_filmstrip<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    trajectories: &[(&str, &Trajectory)],
+    frames: usize,
+) -> R {
+    if trajectories.is_empty() {
+        return no_data(root, "Gait", "no trajectories");
+    }
+    let picks: Vec<Vec<usize>> = trajectories
+        .iter()
+        .map(|(_, t)| frame_indices(t.t_s.len().min(t.pos_mm.len()), frames))
+        .collect();
+    let pts = || {
+        trajectories
+            .iter()
+            .zip(&picks)
+            .flat_map(|((_, t), idx)| idx.iter().flat_map(move |&k| t.pos_mm[k].iter()))
+    };
+    let Some(yr) = finite_range(pts().map(|p| p[1])) else {
+        return no_data(root, "Gait", "no positions");
+    };
+    let zr = finite_range(pts().map(|p| p[2]).chain([0.0])).unwrap_or((0.0, 1.0));
+    let (y0, y1) = padded(yr, 0.04);
+    let zspan = (zr.1 - zr.0).max(0.05);
+    let (z0, z1) = (zr.0 - 0.12 * zspan, zr.1 + 0.25 * zspan);
+    let t_max = trajectories
+        .iter()
+        .filter_map(|(_, t)| t.t_s.last().copied())
+        .filter(|t| t.is_finite())
+        .fold(0.0f64, f64::max);
+    let panels = root.split_evenly((trajectories.len(), 1));
+    for ((label, traj), (panel, idx)) in trajectories.iter().zip(panels.iter().zip(&picks)) {
+        let (pw, ph) = panel.dim_in_pixel();
+        let (left, bottom, caption, margin) = (70u32, 45u32, 32u32, 12u32);
+        let plot_w = pw.saturating_sub(left + 2 * margin).max(1) as f64;
+        let plot_h = ph.saturating_sub(bottom + caption + 2 * margin).max(1) as f64;
+        let exaggeration = (plot_h / (z1 - z0)) / (plot_w / (y1 - y0));
+        let zdesc = if (exaggeration - 1.0).abs() < 0.05 {
+            "z (mm), true aspect".to_string()
+        } else {
+            format!("z (mm), ×{exaggeration:.1} exaggerated")
+        };
+        let mut chart = ChartBuilder::on(panel)
+            .caption(format!("Gait: {label}"), ("sans-serif", 18))
+            .margin(margin)
+            .x_label_area_size(bottom)
+            .y_label_area_size(left)
+            .build_cartesian_2d(y0..y1, z0..z1)?;
+        chart
+            .configure_mesh()
+            .x_desc("y (mm), walking axis")
+            .y_desc(zdesc)
+            .axis_desc_style(("sans-serif", 14))
+            .label_style(("sans-serif", 12))
+            .light_line_style(RGBColor(238, 238, 238))
+            .draw()?;
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(y0, z0), (y1, 0.0)],
+            RGBColor(225, 222, 215).filled(),
+        )))?;
+        chart.draw_series(LineSeries::new(
+            vec![(y0, 0.0), (y1, 0.0)],
+            RGBColor(90, 90, 90).stroke_width(2),
+        ))?;
+        let n_label = idx.len();
+        for (j, &k) in idx.iter().enumerate() {
+            let t = traj.t_s[k];
+            let c = rgb(sequential_color(if t_max > 0.0 { t / t_max } else { 0.0 }));
+            let line: Vec<(f64, f64)> = traj.pos_mm[k]
+                .iter()
+                .filter(|p| p[1].is_finite() && p[2].is_finite())
+                .map(|p| (p[1], p[2]))
+                .collect();
+            let s = chart.draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))?;
+            if j == 0 || j + 1 == n_label || (n_label <= 6) {
+                s.label(format!("t = {t:.3} s")).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
+                });
+            }
+            chart.draw_series(line.iter().map(|&p| Circle::new(p, 2, c.filled())))?;
+            // the back end (segment 0) gets a hollow marker, to show orientation
+            if let Some(&p) = line.first() {
+                chart.draw_series(std::iter::once(Circle::new(p, 4, c.stroke_width(1))))?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font(("sans-serif", 12))
+            .draw()?;
+    }
+    Ok(())
+}
