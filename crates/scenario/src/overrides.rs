@@ -1,0 +1,106 @@
+//! Layered TOML: a preset under a file under `--set key=value` overrides, merged before parsing.
+
+use crate::error::ScenarioError;
+use toml::{Table, Value};
+
+/// Recursively merges `top` over `base`: tables merge key by key, anything else is replaced.
+pub fn merge(base: &mut Table, top: Table) {
+    for (k, v) in top {
+        match (base.get_mut(&k), v) {
+            (Some(Value::Table(b)), Value::Table(t)) => merge(b, t),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// Parses the right-hand side of `--set key=value`: a TOML value if it is one (`3`, `1e-6`,
+/// `true`, `[1, 2]`, `"text"`, `{ rule = "slip" }`), otherwise the bare text as a string.
+pub fn parse_value(text: &str) -> Value {
+    let doc = format!("v = {text}");
+    match doc.parse::<Table>() {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| Value::String(text.to_string())),
+        Err(_) => Value::String(text.to_string()),
+    }
+}
+
+/// Applies one `key=value` override by its dotted path, creating tables on the way.
+pub fn apply_set(table: &mut Table, assignment: &str) -> Result<(), ScenarioError> {
+    let (key, value) = assignment.split_once('=').ok_or_else(|| {
+        ScenarioError::invalid(
+            "--set",
+            assignment,
+            assignment,
+            "an assignment KEY=VALUE, e.g. field.frequency_hz=5",
+        )
+    })?;
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
+        return Err(ScenarioError::invalid(
+            "--set",
+            key,
+            assignment,
+            "a dotted key such as robot.segments",
+        ));
+    }
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut cur = table;
+    for p in &parts[..parts.len() - 1] {
+        let entry = cur
+            .entry(p.to_string())
+            .or_insert_with(|| Value::Table(Table::new()));
+        cur = match entry {
+            Value::Table(t) => t,
+            other => {
+                return Err(ScenarioError::invalid(
+                    "--set",
+                    key,
+                    other.to_string(),
+                    format!("`{p}` is not a table, so it has no sub-keys"),
+                ))
+            }
+        };
+    }
+    cur.insert(
+        parts[parts.len() - 1].to_string(),
+        parse_value(value.trim()),
+    );
+    Ok(())
+}
+
+/// Parses TOML text into a table; errors name the source.
+pub fn parse_table(text: &str, file: &str) -> Result<Table, ScenarioError> {
+    text.parse::<Table>().map_err(|e| ScenarioError::Parse {
+        file: file.to_string(),
+        message: e.to_string(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_creates_nested_keys_and_parses_values() {
+        let mut t = Table::new();
+        apply_set(&mut t, "field.frequency_hz=5").unwrap();
+        apply_set(&mut t, "field.program=rotating").unwrap();
+        apply_set(&mut t, "robot.origin_mm=[1, 2, 3]").unwrap();
+        assert_eq!(t["field"]["frequency_hz"].as_integer(), Some(5));
+        assert_eq!(t["field"]["program"].as_str(), Some("rotating"));
+        assert_eq!(t["robot"]["origin_mm"].as_array().unwrap().len(), 3);
+        assert!(apply_set(&mut t, "novalue").is_err());
+        assert!(apply_set(&mut t, "field.program.x=1").is_err());
+    }
+
+    #[test]
+    fn merge_is_deep() {
+        let mut a = parse_table("[f]\na = 1\nb = 2", "a").unwrap();
+        merge(&mut a, parse_table("[f]\nb = 3", "b").unwrap());
+        assert_eq!(a["f"]["a"].as_integer(), Some(1));
+        assert_eq!(a["f"]["b"].as_integer(), Some(3));
+    }
+}

@@ -1,0 +1,541 @@
+//! Running one robot: building the simulation, stepping it under its field program, recording the
+//! segment trajectory and applying the fitness rules (SPEC §4).
+
+use crate::config::HeightRule;
+use crate::error::ScenarioError;
+use crate::robot::{build_particles, model_axes};
+use crate::Scenario;
+use magevo_mpm::{
+    Boundary, CflReport, FixedRegion, LinearElastic, Material, NeoHookean, Real, SimParams,
+    Simulation, Vector,
+};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Why a run ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "reason", rename_all = "kebab-case")]
+pub enum Termination {
+    /// The full duration was simulated; fitness is the displacement.
+    Completed,
+    /// The robot moved backward beyond the limit.
+    Backward {
+        /// Time of the check that fired, s.
+        t_s: f64,
+        /// Displacement at that time, mm.
+        displacement_mm: f64,
+    },
+    /// The height rule fired.
+    HeightExceeded {
+        /// Time of the check that fired, s.
+        t_s: f64,
+        /// The segment that was too high.
+        segment: usize,
+        /// Its mean height, mm.
+        z_mm: f64,
+        /// The limit it exceeded, mm.
+        limit_mm: f64,
+    },
+    /// The engine failed (NaN, inverted element, left the domain).
+    SimulationFailed {
+        /// Time of the failure, s.
+        t_s: f64,
+        /// The engine's message.
+        error: String,
+    },
+    /// The wall-clock limit of this evaluation was reached.
+    Timeout {
+        /// Simulated time reached, s.
+        t_s: f64,
+        /// Wall time spent, s.
+        wall_s: f64,
+    },
+    /// The caller asked the run to stop.
+    Cancelled {
+        /// Simulated time reached, s.
+        t_s: f64,
+    },
+}
+
+impl Termination {
+    /// The short name written in files: completed, backward, height, simulation-failed, timeout,
+    /// cancelled.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Termination::Completed => "completed",
+            Termination::Backward { .. } => "backward",
+            Termination::HeightExceeded { .. } => "height",
+            Termination::SimulationFailed { .. } => "simulation-failed",
+            Termination::Timeout { .. } => "timeout",
+            Termination::Cancelled { .. } => "cancelled",
+        }
+    }
+}
+
+/// One row of the trajectory: the mean position (x, y, z) of every segment, mm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryRow {
+    /// Time, s.
+    pub t_s: f64,
+    /// Per segment (x, y, z) in mm; x = 0 in 2D.
+    pub segments_mm: Vec<[f64; 3]>,
+}
+
+/// The result of one run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    /// The score: the displacement if completed, penalty / t_stop otherwise (mm).
+    pub fitness_mm: f64,
+    /// Displacement along +y of the fitness segment when the run ended, mm.
+    pub distance_mm: f64,
+    /// True unless the full duration was simulated.
+    pub terminated_early: bool,
+    /// Why the run ended.
+    pub termination: Termination,
+    /// The height rule that was applied, in words.
+    pub height_rule: String,
+    /// Steps simulated.
+    pub steps: u64,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Number of particles.
+    pub particles: usize,
+    /// Wall-clock time of the stepping, s.
+    pub wall_s: f64,
+    /// particles × steps / wall_s.
+    pub particle_steps_per_s: f64,
+    /// 2 or 3.
+    pub dim: usize,
+    /// Time step, s.
+    pub dt_s: f64,
+    /// The time-step safety figures.
+    pub cfl: CflReport,
+    /// Segment mean positions at the recording interval (and at the end).
+    pub trajectory: Vec<TrajectoryRow>,
+}
+
+/// A view of every particle at one instant, for animations and VTK files.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Time, s.
+    pub t_s: f64,
+    /// Steps done.
+    pub step: u64,
+    /// The field applied in the last step, (x, y, z) mT.
+    pub field_mt: [f64; 3],
+    /// Positions (x, y, z) in mm (x = 0 in 2D).
+    pub positions_mm: Vec<[f32; 3]>,
+    /// Velocities (x, y, z) in mm/s.
+    pub velocity_mm_s: Vec<[f32; 3]>,
+    /// det F per particle.
+    pub j: Vec<f32>,
+    /// Current magnetization direction F·B̃_r / |F·B̃_r| per particle (zero if non-magnetic).
+    pub magnetization_dir: Vec<[f32; 3]>,
+    /// Segment of each particle.
+    pub segment: Vec<u32>,
+    /// Mean position of each segment, mm.
+    pub segments_mm: Vec<[f64; 3]>,
+    /// Current mean magnetization direction of each segment (y, z).
+    pub segment_magnetization: Vec<[f64; 2]>,
+}
+
+/// Receives what happens during a run. Every method has a default that does nothing.
+pub trait Observer {
+    /// Steps between frames; None for no frames (the default).
+    fn frame_every(&self) -> Option<u64> {
+        None
+    }
+    /// A frame, every `frame_every` steps and at step 0.
+    fn on_frame(&mut self, _frame: &Frame) {}
+    /// Progress, at every trajectory record.
+    fn on_progress(&mut self, _step: u64, _total: u64) {}
+    /// The time-step figures, once before the first step.
+    fn on_start(&mut self, _cfl: &CflReport, _particles: usize, _steps: u64) {}
+}
+
+/// An observer that observes nothing.
+pub struct NoObserver;
+impl Observer for NoObserver {}
+
+/// Limits of one run.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunLimits<'a> {
+    /// Stop with `Termination::Timeout` after this much wall time.
+    pub wall_timeout: Option<Duration>,
+    /// Stop with `Termination::Cancelled` when this becomes true.
+    pub cancel: Option<&'a AtomicBool>,
+}
+
+impl Scenario {
+    /// The time step in s (fixed, or from the CFL number and the fastest wave speed).
+    pub fn dt(&self) -> f64 {
+        let c = &self.config;
+        match c.time.cfl {
+            Some(cfl) => {
+                let speed = c
+                    .materials
+                    .iter()
+                    .map(|m| ((m.bulk_modulus + 4.0 / 3.0 * m.shear_modulus) / m.density).sqrt())
+                    .fold(0.0, f64::max);
+                cfl * c.domain.dx_mm * 1e-3 / speed
+            }
+            None => c.time.dt_s,
+        }
+    }
+
+    /// Number of steps for the whole duration (rounded up).
+    pub fn total_steps(&self) -> u64 {
+        ((self.config.duration_s / self.dt()) - 1e-9)
+            .ceil()
+            .max(1.0) as u64
+    }
+
+    /// Builds the engine for dimension `D` with the given per-segment magnetization.
+    pub fn build<const D: usize>(
+        &self,
+        magnetization: &[[f64; 2]],
+    ) -> Result<Simulation<D>, ScenarioError> {
+        let c = &self.config;
+        let axes = model_axes(D);
+        let mm = 1e-3;
+        let materials: Vec<Material> = c
+            .materials
+            .iter()
+            .map(|m| {
+                if m.law == "linear-elastic" {
+                    Material::LinearElastic(LinearElastic {
+                        shear_modulus: m.shear_modulus,
+                        bulk_modulus: m.bulk_modulus,
+                    })
+                } else {
+                    Material::NeoHookean(NeoHookean::new(m.shear_modulus, m.bulk_modulus))
+                }
+            })
+            .collect();
+        let seg_materials: Vec<(u16, f64)> = (0..c.robot.segments)
+            .map(|i| {
+                let name = c
+                    .robot
+                    .segment_materials
+                    .as_ref()
+                    .map(|v| &v[i])
+                    .unwrap_or(&c.robot.material);
+                let idx = c
+                    .materials
+                    .iter()
+                    .position(|m| &m.name == name)
+                    .expect("validated: material exists");
+                (idx as u16, c.materials[idx].density)
+            })
+            .collect();
+        let clamps = c.robot.clamps.clone();
+        let clamped = move |p: &[f64; 3]| {
+            clamps.iter().any(|k| {
+                axes.iter()
+                    .all(|&a| p[a] >= k.min_mm[a] && p[a] <= k.max_mm[a])
+            })
+        };
+        let particles = build_particles::<D>(
+            &c.robot,
+            &c.sampling,
+            c.domain.dx_mm,
+            &seg_materials,
+            magnetization,
+            &clamped,
+        );
+        let params = SimParams {
+            dx: c.domain.dx_mm * mm,
+            domain_nodes: axes
+                .iter()
+                .map(|&a| (c.domain.size_mm[a] / c.domain.dx_mm).round() as usize)
+                .collect(),
+            dt: self.dt(),
+            gravity: axes.iter().map(|&a| c.physics.gravity[a]).collect(),
+            damping: c.physics.damping,
+            boundary: Boundary { ..c.boundary },
+            fixed_regions: c
+                .robot
+                .clamps
+                .iter()
+                .map(|k| FixedRegion {
+                    min: axes.iter().map(|&a| k.min_mm[a] * mm).collect(),
+                    max: axes.iter().map(|&a| k.max_mm[a] * mm).collect(),
+                })
+                .collect(),
+            max_cfl: magevo_mpm::timestep::DEFAULT_MAX_CFL,
+        };
+        Simulation::new(params, materials, particles).map_err(|source| ScenarioError::Setup {
+            file: self.source.clone(),
+            source,
+        })
+    }
+
+    /// Simulates the robot with `magnetization` (per segment (y, z) in units of |B_r|).
+    ///
+    /// Set-up problems are errors; anything that goes wrong once stepping has started (a numerical
+    /// blow-up, a timeout) ends the run with a [`Termination`] and a penalised fitness.
+    pub fn simulate(
+        &self,
+        magnetization: &[[f64; 2]],
+        limits: RunLimits<'_>,
+        observer: &mut dyn Observer,
+    ) -> Result<Outcome, ScenarioError> {
+        if magnetization.len() != self.config.robot.segments {
+            return Err(ScenarioError::invalid(
+                &self.source,
+                "robot.magnetization",
+                format!("{} vectors", magnetization.len()),
+                format!("one (y, z) per segment: {}", self.config.robot.segments),
+            ));
+        }
+        match self.config.dim {
+            2 => self.simulate_dim::<2>(magnetization, limits, observer),
+            _ => self.simulate_dim::<3>(magnetization, limits, observer),
+        }
+    }
+
+    fn simulate_dim<const D: usize>(
+        &self,
+        magnetization: &[[f64; 2]],
+        limits: RunLimits<'_>,
+        observer: &mut dyn Observer,
+    ) -> Result<Outcome, ScenarioError> {
+        let c = &self.config;
+        let mut sim = self.build::<D>(magnetization)?;
+        let axes = model_axes(D);
+        let dt = sim.params().dt;
+        let total = self.total_steps();
+        let n_particles = sim.particles().len();
+        let cfl = sim.cfl_report();
+        observer.on_start(&cfl, n_particles, total);
+        let segments = c.robot.segments;
+        let fit_seg = c.fitness.segment.unwrap_or(segments / 2);
+        let check_every = c.fitness.check_every_steps;
+        let record_every = c.output.record_every_steps;
+        let frame_every = observer.frame_every();
+        let mut means = SegmentMeans::new(
+            sim.particles().group.iter().map(|&g| g as usize).collect(),
+            segments,
+        );
+        let initial = means.compute(&sim, axes);
+        let mut trajectory = vec![TrajectoryRow {
+            t_s: 0.0,
+            segments_mm: initial.clone(),
+        }];
+        let mut field_mt = [0.0; 3];
+        if frame_every.is_some() {
+            observer.on_frame(&make_frame(&sim, axes, field_mt, &initial, segments));
+        }
+        let start = Instant::now();
+        let mut termination = Termination::Completed;
+        let mut last = initial.clone();
+        let mut step = 0u64;
+        while step < total {
+            field_mt = c.field.at_step(step, dt);
+            let b = Vector::<D>::from_fn(|d, _| (field_mt[axes[d]] * 1e-3) as Real);
+            if let Err(e) = sim.step(&b) {
+                termination = Termination::SimulationFailed {
+                    t_s: sim.time(),
+                    error: e.to_string(),
+                };
+                break;
+            }
+            step += 1;
+            let at_check = step % check_every == 0;
+            let at_record = step % record_every == 0 || step == total;
+            let at_frame = frame_every.is_some_and(|f| step % f == 0);
+            if at_check || at_record || at_frame {
+                last = means.compute(&sim, axes);
+            }
+            if at_record {
+                trajectory.push(TrajectoryRow {
+                    t_s: sim.time(),
+                    segments_mm: last.clone(),
+                });
+                observer.on_progress(step, total);
+            }
+            if at_frame {
+                observer.on_frame(&make_frame(&sim, axes, field_mt, &last, segments));
+            }
+            if at_check {
+                if let Some(t) = check_rules(c, &initial, &last, fit_seg, sim.time()) {
+                    termination = t;
+                    break;
+                }
+            }
+            if step % 512 == 0 {
+                if let Some(limit) = limits.wall_timeout {
+                    if start.elapsed() > limit {
+                        termination = Termination::Timeout {
+                            t_s: sim.time(),
+                            wall_s: start.elapsed().as_secs_f64(),
+                        };
+                        break;
+                    }
+                }
+                if limits.cancel.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                    termination = Termination::Cancelled { t_s: sim.time() };
+                    break;
+                }
+            }
+        }
+        let wall_s = start.elapsed().as_secs_f64();
+        if !matches!(termination, Termination::Completed) {
+            last = means.compute(&sim, axes);
+            if trajectory.last().map(|r| r.t_s) != Some(sim.time()) {
+                trajectory.push(TrajectoryRow {
+                    t_s: sim.time(),
+                    segments_mm: last.clone(),
+                });
+            }
+        }
+        let distance_mm = last[fit_seg][1] - initial[fit_seg][1];
+        let terminated_early = !matches!(termination, Termination::Completed);
+        let fitness_mm = if terminated_early {
+            // SPEC §4: penalty / t_stop, so a robot that fails sooner scores worse.
+            c.fitness.penalty_mm_s / sim.time().max(dt)
+        } else {
+            distance_mm
+        };
+        Ok(Outcome {
+            fitness_mm,
+            distance_mm: if distance_mm.is_finite() {
+                distance_mm
+            } else {
+                0.0
+            },
+            terminated_early,
+            termination,
+            height_rule: c.fitness.height_rule.describe(),
+            steps: step,
+            sim_time_s: sim.time(),
+            particles: n_particles,
+            wall_s,
+            particle_steps_per_s: n_particles as f64 * step as f64 / wall_s.max(1e-9),
+            dim: D,
+            dt_s: dt,
+            cfl,
+            trajectory,
+        })
+    }
+}
+
+/// The backward and height rules; Some(termination) if one fires.
+fn check_rules(
+    c: &crate::ScenarioConfig,
+    initial: &[[f64; 3]],
+    now: &[[f64; 3]],
+    fit_seg: usize,
+    t_s: f64,
+) -> Option<Termination> {
+    let displacement = now[fit_seg][1] - initial[fit_seg][1];
+    if !displacement.is_finite() {
+        return Some(Termination::SimulationFailed {
+            t_s,
+            error: "segment position is not finite".into(),
+        });
+    }
+    if displacement < -c.fitness.backward_limit_mm {
+        return Some(Termination::Backward {
+            t_s,
+            displacement_mm: displacement,
+        });
+    }
+    let over = |seg: usize, limit: f64| {
+        (now[seg][2] > limit).then_some(Termination::HeightExceeded {
+            t_s,
+            segment: seg,
+            z_mm: now[seg][2],
+            limit_mm: limit,
+        })
+    };
+    match c.fitness.height_rule {
+        HeightRule::None => None,
+        HeightRule::CentralRelative { max_rise_mm } => {
+            over(fit_seg, initial[fit_seg][2] + max_rise_mm)
+        }
+        HeightRule::AllAbsolute { max_z_mm } => (0..now.len()).find_map(|s| over(s, max_z_mm)),
+        HeightRule::AllRelative { max_rise_mm } => {
+            (0..now.len()).find_map(|s| over(s, initial[s][2] + max_rise_mm))
+        }
+    }
+}
+
+/// Per-segment mean positions, with the particle → segment map computed once.
+struct SegmentMeans {
+    group: Vec<usize>,
+    counts: Vec<f64>,
+}
+
+impl SegmentMeans {
+    fn new(group: Vec<usize>, segments: usize) -> Self {
+        let mut counts = vec![0.0; segments];
+        for &g in &group {
+            counts[g] += 1.0;
+        }
+        Self { group, counts }
+    }
+
+    fn compute<const D: usize>(&mut self, sim: &Simulation<D>, axes: &[usize]) -> Vec<[f64; 3]> {
+        let mut sums = vec![[0.0f64; 3]; self.counts.len()];
+        for (x, &g) in sim.particles().x.iter().zip(&self.group) {
+            for d in 0..D {
+                sums[g][axes[d]] += x[d];
+            }
+        }
+        sums.iter()
+            .zip(&self.counts)
+            .map(|(s, &n)| s.map(|v| v / n.max(1.0) * 1e3))
+            .collect()
+    }
+}
+
+fn make_frame<const D: usize>(
+    sim: &Simulation<D>,
+    axes: &[usize],
+    field_mt: [f64; 3],
+    segments_mm: &[[f64; 3]],
+    segments: usize,
+) -> Frame {
+    let p = sim.particles();
+    let lift = |v: &dyn Fn(usize) -> f64| -> [f32; 3] {
+        let mut out = [0.0f32; 3];
+        for d in 0..D {
+            out[axes[d]] = v(d) as f32;
+        }
+        out
+    };
+    let mut seg_mag = vec![[0.0f64; 2]; segments];
+    let mut dirs = Vec::with_capacity(p.len());
+    for i in 0..p.len() {
+        let m = p.f[i] * p.remanence[i];
+        let norm = m.norm();
+        let dir = if norm > 0.0 { m / norm } else { m };
+        let d3 = lift(&|d| dir[d] as f64);
+        seg_mag[p.group[i] as usize][0] += d3[1] as f64;
+        seg_mag[p.group[i] as usize][1] += d3[2] as f64;
+        dirs.push(d3);
+    }
+    for m in &mut seg_mag {
+        let n = (m[0] * m[0] + m[1] * m[1]).sqrt();
+        if n > 0.0 {
+            *m = [m[0] / n, m[1] / n];
+        }
+    }
+    Frame {
+        t_s: sim.time(),
+        step: sim.steps(),
+        field_mt,
+        positions_mm: p.x.iter().map(|x| lift(&|d| x[d] * 1e3)).collect(),
+        velocity_mm_s: p.v.iter().map(|v| lift(&|d| v[d] as f64 * 1e3)).collect(),
+        j: p.f
+            .iter()
+            .map(|f| magevo_mpm::math::det(f) as f32)
+            .collect(),
+        magnetization_dir: dirs,
+        segment: p.group.clone(),
+        segments_mm: segments_mm.to_vec(),
+        segment_magnetization: seg_mag,
+    }
+}
