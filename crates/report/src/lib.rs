@@ -11,3 +11,4 @@
 pub mod anim;
 pub mod files;
 pub mod plot;
+pub mod vtk;
