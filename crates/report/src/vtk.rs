@@ -198,7 +198,12 @@ fn data_array(out: &mut String, enc: VtkEncoding, name: Option<&str>, comps: usi
             let mut k = 0usize;
             let mut sep = |out: &mut String| {
                 k += 1;
-                out.push_str(if k % 12 == 0 { "\n          " } else { " " });
+                if k == 12 {
+                    k = 0;
+                    out.push_str("\n          ");
+                } else {
+                    out.push(' ');
+                }
             };
             match data {
                 Data::F32(it) => it.for_each(|v| {
@@ -278,7 +283,7 @@ fn vtu_xml(enc: VtkEncoding, t_s: f64, pos: &[[f32; 3]], arrays: &[PointArray]) 
         enc,
         Some("types"),
         1,
-        Data::U8(Box::new(std::iter::repeat(1u8).take(n))),
+        Data::U8(Box::new(vec![1u8; n].into_iter())),
     );
     s.push_str("      </Cells>\n");
     let first_scalar = arrays.iter().find_map(|a| match a {
