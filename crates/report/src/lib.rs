@@ -10,5 +10,8 @@
 
 pub mod anim;
 pub mod files;
+pub mod html;
 pub mod plot;
 pub mod vtk;
+
+pub use html::{build_report, GroupSummary, ReportError, ReportSummary};

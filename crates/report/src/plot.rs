@@ -449,12 +449,10 @@ fn draw_compare<DB: DrawingBackend>(
                 agg.iter().map(|a| (a.0, a.1)),
                 c.stroke_width(3),
             ))?
-            .label(format!(
-                "{} (mean of {} run{}; band: min–max)",
-                groups[i].0,
-                groups[i].1.len(),
-                if groups[i].1.len() == 1 { "" } else { "s" }
-            ))
+            .label(match groups[i].1.len() {
+                1 => format!("{} (1 run)", groups[i].0),
+                n => format!("{} (mean of {n} runs; band: min–max)", groups[i].0),
+            })
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
     }
     draw_human(&mut chart, human_mm, x0, x1)?;

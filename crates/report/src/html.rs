@@ -1,0 +1,530 @@
+//! The self-contained HTML report (`magevo report RUN_DIR... --out DIR`): built from run
+//! directories alone.
+
+use crate::files::{atomic_write, read_run_dir, FileError, GenerationRow, RunDir, Trajectory};
+use crate::plot::{self, PlotError, PlotFiles};
+use base64::Engine as _;
+use std::fmt::Write as _;
+use std::io;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("no run directories given")]
+    NoRuns,
+    #[error(transparent)]
+    Run(#[from] FileError),
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+}
+
+/// The numbers of one group of runs (same `run.json` label), as in the report's table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GroupSummary {
+    pub label: String,
+    /// Run directories, in the order given.
+    pub runs: Vec<PathBuf>,
+    pub seeds: Vec<u64>,
+    /// Best fitness over all seeds (mm).
+    pub best_mm: Option<f64>,
+    pub best_seed: Option<u64>,
+    /// Mean over seeds of best-so-far at each seed's last generation (mm).
+    pub mean_last_best_mm: Option<f64>,
+    pub human_mm: Option<f64>,
+    /// 100 × best / human.
+    pub best_over_human_pct: Option<f64>,
+    /// Sums over seeds of the last row's (cumulative) counts.
+    pub evaluations: u64,
+    pub failures: u64,
+    /// Sum over seeds of the last row's wall time (s).
+    pub wall_s: f64,
+}
+
+/// What [`build_report`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReportSummary {
+    /// `out/report.html`
+    pub html: PathBuf,
+    /// Every figure written (PNG and SVG pairs).
+    pub figures: Vec<PlotFiles>,
+    pub groups: Vec<GroupSummary>,
+    /// What was skipped and why (also shown in the HTML).
+    pub notes: Vec<String>,
+}
+
+fn slug(s: &str) -> String {
+    let mut o = String::new();
+    for c in s.chars() {
+        if c.is_ascii_alphanumeric() {
+            o.push(c.to_ascii_lowercase());
+        } else if !o.ends_with('_') {
+            o.push('_');
+        }
+    }
+    let o = o.trim_matches('_').to_string();
+    if o.is_empty() {
+        "group".into()
+    } else {
+        o
+    }
+}
+
+fn esc(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            c => o.push(c),
+        }
+    }
+    o
+}
+
+fn mm(x: Option<f64>) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("{v:.3}"),
+        _ => "–".into(),
+    }
+}
+
+fn duration(s: f64) -> String {
+    if !s.is_finite() {
+        return "–".into();
+    }
+    let t = s.round() as u64;
+    if t >= 3600 {
+        format!("{}h {:02}m {:02}s", t / 3600, t / 60 % 60, t % 60)
+    } else if t >= 60 {
+        format!("{}m {:02}s", t / 60, t % 60)
+    } else {
+        format!("{s:.1} s")
+    }
+}
+
+fn last_best(rows: &[GenerationRow]) -> Option<f64> {
+    rows.iter()
+        .rev()
+        .map(|r| r.best_so_far_mm)
+        .find(|v| v.is_finite())
+}
+
+fn run_best(r: &RunDir) -> Option<f64> {
+    let from_rows = r
+        .generations
+        .iter()
+        .flat_map(|g| [g.best_so_far_mm, g.best_mm])
+        .filter(|v| v.is_finite())
+        .fold(None, |a: Option<f64>, v| Some(a.map_or(v, |a| a.max(v))));
+    let from_file = r
+        .best
+        .as_ref()
+        .and_then(|b| b.fitness_mm)
+        .filter(|v| v.is_finite());
+    match (from_rows, from_file) {
+        (Some(a), Some(b)) => Some(a.max(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupSummary {
+    let human_mm = runs
+        .iter()
+        .find_map(|r| r.info.human_mm.filter(|h| h.is_finite()))
+        .or(global_human);
+    let mut best: Option<(f64, u64)> = None;
+    for r in runs {
+        if let Some(b) = run_best(r) {
+            let better = match best {
+                None => true,
+                Some((v, _)) => b > v,
+            };
+            if better {
+                best = Some((b, r.info.seed));
+            }
+        }
+    }
+    let lasts: Vec<f64> = runs
+        .iter()
+        .filter_map(|r| last_best(&r.generations))
+        .collect();
+    let mean_last_best_mm =
+        (!lasts.is_empty()).then(|| lasts.iter().sum::<f64>() / lasts.len() as f64);
+    let last_rows: Vec<&GenerationRow> = runs.iter().filter_map(|r| r.generations.last()).collect();
+    GroupSummary {
+        label: label.to_string(),
+        runs: runs.iter().map(|r| r.path.clone()).collect(),
+        seeds: runs.iter().map(|r| r.info.seed).collect(),
+        best_mm: best.map(|b| b.0),
+        best_seed: best.map(|b| b.1),
+        mean_last_best_mm,
+        human_mm,
+        best_over_human_pct: match (best, human_mm) {
+            (Some((b, _)), Some(h)) if h != 0.0 => Some(100.0 * b / h),
+            _ => None,
+        },
+        evaluations: last_rows.iter().map(|r| r.evaluations).sum(),
+        failures: last_rows.iter().map(|r| r.failures).sum(),
+        wall_s: last_rows
+            .iter()
+            .map(|r| r.wall_s)
+            .filter(|w| w.is_finite())
+            .sum(),
+    }
+}
+
+struct Section {
+    title: String,
+    figures: Vec<(PlotFiles, String)>,
+    html: String,
+}
+
+fn img_tag(out: &Path, f: &PlotFiles, alt: &str) -> Result<String, ReportError> {
+    let bytes = std::fs::read(&f.png).map_err(|source| ReportError::Io {
+        path: f.png.clone(),
+        source,
+    })?;
+    let b64 = base64::engine::general_purpose::STANDARD.encode(bytes);
+    let svg_rel = f
+        .svg
+        .strip_prefix(out)
+        .unwrap_or(&f.svg)
+        .to_string_lossy()
+        .into_owned();
+    Ok(format!(
+        "<figure><img alt=\"{a}\" src=\"data:image/png;base64,{b64}\"><figcaption>{a} \
+         (<a href=\"{s}\">SVG</a>)</figcaption></figure>\n",
+        a = esc(alt),
+        s = esc(&svg_rel)
+    ))
+}
+
+/// Reads the run directories, groups them by `run.json`'s `label`, draws the figures of the
+/// thesis (§6 of the spec) under `out/` and writes one self-contained `out/report.html` (figures
+/// embedded as base64 PNG, SVGs beside it). Missing optional files are noted in the HTML and in
+/// [`ReportSummary::notes`]; a directory that is not a run directory is an error naming it and the
+/// missing file.
+pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, ReportError> {
+    if run_dirs.is_empty() {
+        return Err(ReportError::NoRuns);
+    }
+    let runs: Vec<RunDir> = run_dirs
+        .iter()
+        .map(|p| read_run_dir(p))
+        .collect::<Result<_, _>>()?;
+    std::fs::create_dir_all(out).map_err(|source| ReportError::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let mut notes: Vec<String> = Vec::new();
+    // Groups in order of first appearance.
+    let mut labels: Vec<String> = Vec::new();
+    for r in &runs {
+        if !labels.contains(&r.info.label) {
+            labels.push(r.info.label.clone());
+        }
+    }
+    let groups: Vec<(String, Vec<&RunDir>)> = labels
+        .iter()
+        .map(|l| {
+            (
+                l.clone(),
+                runs.iter().filter(|r| &r.info.label == l).collect(),
+            )
+        })
+        .collect();
+    let global_human = runs
+        .iter()
+        .find_map(|r| r.info.human_mm.filter(|h| h.is_finite()));
+    if global_human.is_none() {
+        notes.push(
+            "No run records the human design's fitness (run.json human_mm): no human line.".into(),
+        );
+    }
+    let human_mag = runs
+        .iter()
+        .map(|r| &r.info.human_magnetization)
+        .find(|m| !m.is_empty());
+    let summaries: Vec<GroupSummary> = groups
+        .iter()
+        .map(|(l, g)| summarize(l, g, global_human))
+        .collect();
+    let mut slugs: Vec<String> = Vec::new();
+    for (l, _) in &groups {
+        let mut s = slug(l);
+        let base = s.clone();
+        let mut k = 2;
+        while slugs.contains(&s) {
+            s = format!("{base}_{k}");
+            k += 1;
+        }
+        slugs.push(s);
+    }
+
+    let mut sections: Vec<Section> = Vec::new();
+    let mut all_figures: Vec<PlotFiles> = Vec::new();
+
+    // Fitness per group.
+    let mut sec = Section {
+        title: "Best fitness per generation".into(),
+        figures: vec![],
+        html: String::new(),
+    };
+    for ((label, g), s) in groups.iter().zip(&slugs) {
+        let seed_labels: Vec<String> = g.iter().map(|r| format!("seed {}", r.info.seed)).collect();
+        let series: Vec<(&str, &[GenerationRow])> = seed_labels
+            .iter()
+            .zip(g)
+            .map(|(l, r)| (l.as_str(), r.generations.as_slice()))
+            .collect();
+        let human = summaries
+            .iter()
+            .find(|x| &x.label == label)
+            .and_then(|x| x.human_mm);
+        let f = plot::fitness_per_generation(
+            &series,
+            human,
+            &format!("{label}: best fitness so far, {} seed(s)", g.len()),
+            &out.join(format!("fitness_{s}")),
+        )?;
+        sec.figures
+            .push((f, format!("{label}: best fitness so far per generation")));
+    }
+    sections.push(sec);
+
+    // Comparison of means.
+    if groups.len() >= 2 {
+        let cg: Vec<(&str, Vec<&[GenerationRow]>)> = groups
+            .iter()
+            .map(|(l, g)| {
+                (
+                    l.as_str(),
+                    g.iter().map(|r| r.generations.as_slice()).collect(),
+                )
+            })
+            .collect();
+        let f = plot::compare_means(
+            &cg,
+            global_human,
+            "Mean best fitness so far per generation",
+            &out.join("compare_means"),
+        )?;
+        sections.push(Section {
+            title: "Comparison of the groups".into(),
+            figures: vec![(f, "Mean best fitness so far, per group".into())],
+            html: String::new(),
+        });
+    }
+
+    // Best designs beside the human design.
+    let mut rows: Vec<(String, Vec<[f64; 2]>)> = Vec::new();
+    let mut best_runs: Vec<Option<&RunDir>> = Vec::new();
+    for (label, g) in &groups {
+        let with_design = g
+            .iter()
+            .filter(|r| r.best.is_some())
+            .max_by(|a, b| {
+                let fa = a.best.as_ref().and_then(|d| d.fitness_mm).or(run_best(a));
+                let fb = b.best.as_ref().and_then(|d| d.fitness_mm).or(run_best(b));
+                fa.unwrap_or(f64::NEG_INFINITY)
+                    .total_cmp(&fb.unwrap_or(f64::NEG_INFINITY))
+            })
+            .copied();
+        best_runs.push(with_design);
+        match with_design {
+            Some(r) => {
+                let d = r.best.as_ref().expect("filtered");
+                let fit = d.fitness_mm.or(run_best(r));
+                rows.push((
+                    format!("{label} best (seed {}): {} mm", r.info.seed, mm(fit)),
+                    d.magnetization.clone(),
+                ));
+            }
+            None => notes.push(format!(
+                "{label}: no run has best.toml; no best design shown."
+            )),
+        }
+    }
+    match human_mag {
+        Some(m) => rows.push((format!("human design: {} mm", mm(global_human)), m.clone())),
+        None => notes
+            .push("No run.json lists human_magnetization: the human design row is missing.".into()),
+    }
+    if !rows.is_empty() {
+        let f = plot::design_arrows(&rows, &out.join("designs"))?;
+        sections.push(Section {
+            title: "Designs".into(),
+            figures: vec![(f, "Best design of each group and the human design".into())],
+            html: String::new(),
+        });
+    }
+
+    // Field.
+    match runs.iter().find(|r| r.field.is_some()) {
+        Some(r) => {
+            let f = plot::field_components(r.field.as_ref().expect("found"), &out.join("field"))?;
+            sections.push(Section {
+                title: "Applied field".into(),
+                figures: vec![(f, format!("Field program (from {})", r.path.display()))],
+                html: String::new(),
+            });
+        }
+        None => notes.push("No run has field.csv: no field figure.".into()),
+    }
+
+    // Gaits.
+    let mut sec = Section {
+        title: "Gait".into(),
+        figures: vec![],
+        html: String::new(),
+    };
+    let any_human_gait = runs.iter().find_map(|r| r.human_gait.as_ref());
+    for (((label, g), s), best_run) in groups.iter().zip(&slugs).zip(&best_runs) {
+        let best_gait: Option<(&RunDir, &Trajectory)> = best_run
+            .and_then(|r| r.best_gait.as_ref().map(|t| (r, t)))
+            .or_else(|| g.iter().find_map(|r| r.best_gait.as_ref().map(|t| (*r, t))));
+        let human_gait = best_gait
+            .and_then(|(r, _)| r.human_gait.as_ref())
+            .or_else(|| g.iter().find_map(|r| r.human_gait.as_ref()))
+            .or(any_human_gait);
+        let best_label = best_gait.map(|(r, _)| format!("{label} best (seed {})", r.info.seed));
+        let mut panels: Vec<(&str, &Trajectory)> = Vec::new();
+        if let (Some(l), Some((_, t))) = (&best_label, best_gait) {
+            panels.push((l.as_str(), t));
+        } else {
+            notes.push(format!(
+                "{label}: no gait/best_trajectory.csv; no gait of the best design."
+            ));
+        }
+        if let Some(t) = human_gait {
+            panels.push(("human design", t));
+        }
+        if best_gait.is_none() {
+            continue;
+        }
+        let f = plot::filmstrip(&panels, 8, &out.join(format!("gait_{s}")))?;
+        sec.figures.push((f, format!("{label}: gait snapshots")));
+    }
+    if let (true, Some(t)) = (sec.figures.is_empty(), any_human_gait) {
+        let f = plot::filmstrip(&[("human design", t)], 8, &out.join("gait_human"))?;
+        sec.figures.push((f, "Human design: gait snapshots".into()));
+    }
+    if any_human_gait.is_none() {
+        notes.push("No run has gait/human_trajectory.csv: no gait of the human design.".into());
+    }
+    if !sec.figures.is_empty() {
+        sections.push(sec);
+    }
+
+    // HTML.
+    let mut h = String::new();
+    h.push_str(
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
+         <title>magevo report</title>\n<style>\n\
+         body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;margin:2em auto;max-width:1100px;color:#222;padding:0 1em}\n\
+         table{border-collapse:collapse;margin:0.5em 0 1.5em}\n\
+         th,td{border:1px solid #ccc;padding:4px 10px;text-align:right}\n\
+         th{background:#f3f3f3}\ntd.l,th.l{text-align:left}\n\
+         figure{margin:1em 0}\nfigure img{max-width:100%;border:1px solid #eee}\n\
+         figcaption{color:#555;font-size:0.9em}\n.notes{background:#fff8e1;border:1px solid #f0d890;padding:0.5em 1.5em}\n\
+         </style>\n</head>\n<body>\n<h1>magevo report</h1>\n",
+    );
+    let _ = writeln!(
+        h,
+        "<p>{} run director{} in {} group{}. Fitness is the distance walked (mm); higher is better.</p>",
+        runs.len(),
+        if runs.len() == 1 { "y" } else { "ies" },
+        groups.len(),
+        if groups.len() == 1 { "" } else { "s" }
+    );
+    h.push_str("<h2>Summary</h2>\n");
+    for (sum, (_, g)) in summaries.iter().zip(&groups) {
+        let _ = writeln!(h, "<h3>{}</h3>", esc(&sum.label));
+        h.push_str(
+            "<table class=\"summary\">\n<tr><th>seeds</th><th>best (mm)</th><th>best seed</th>\
+             <th>mean of best at last generation (mm)</th><th>human (mm)</th><th>best / human</th>\
+             <th>evaluations</th><th>failures</th><th>wall time</th></tr>\n",
+        );
+        let seeds: Vec<String> = sum.seeds.iter().map(|s| s.to_string()).collect();
+        let _ = writeln!(
+            h,
+            "<tr><td>{} ({})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n</table>",
+            sum.seeds.len(),
+            esc(&seeds.join(", ")),
+            mm(sum.best_mm),
+            sum.best_seed.map(|s| s.to_string()).unwrap_or_else(|| "–".into()),
+            mm(sum.mean_last_best_mm),
+            mm(sum.human_mm),
+            sum.best_over_human_pct
+                .map(|p| format!("{p:.1}%"))
+                .unwrap_or_else(|| "–".into()),
+            sum.evaluations,
+            sum.failures,
+            duration(sum.wall_s),
+        );
+        h.push_str(
+            "<table class=\"runs\">\n<tr><th class=\"l\">run directory</th><th>seed</th><th class=\"l\">algorithm</th>\
+             <th class=\"l\">preset</th><th class=\"l\">encoding</th><th>dim</th><th>popsize</th><th>generations</th>\
+             <th>best (mm)</th><th>last best so far (mm)</th><th>evaluations</th><th>failures</th><th>wall time</th><th class=\"l\">status</th></tr>\n",
+        );
+        for r in g {
+            let last = r.generations.last();
+            let _ = writeln!(
+                h,
+                "<tr><td class=\"l\">{}</td><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td>\
+                 <td>{}</td><td>{}</td><td>{} / {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>",
+                esc(&r.path.display().to_string()),
+                r.info.seed,
+                esc(&r.info.algorithm),
+                esc(&r.info.preset),
+                esc(&r.info.encoding),
+                r.info.dim,
+                r.info.popsize,
+                r.generations.len(),
+                r.info.generations,
+                mm(run_best(r)),
+                mm(last_best(&r.generations)),
+                last.map(|l| l.evaluations).unwrap_or(0),
+                last.map(|l| l.failures).unwrap_or(0),
+                duration(last.map(|l| l.wall_s).unwrap_or(f64::NAN)),
+                esc(&r.info.status),
+            );
+        }
+        h.push_str("</table>\n");
+    }
+    if !notes.is_empty() {
+        h.push_str("<div class=\"notes\"><p><b>Skipped</b></p><ul>\n");
+        for n in &notes {
+            let _ = writeln!(h, "<li>{}</li>", esc(n));
+        }
+        h.push_str("</ul></div>\n");
+    }
+    for s in &sections {
+        let _ = writeln!(h, "<h2>{}</h2>", esc(&s.title));
+        h.push_str(&s.html);
+        for (f, alt) in &s.figures {
+            h.push_str(&img_tag(out, f, alt)?);
+            all_figures.push(f.clone());
+        }
+    }
+    h.push_str("</body>\n</html>\n");
+    let html = out.join("report.html");
+    atomic_write(&html, h.as_bytes()).map_err(|source| ReportError::Io {
+        path: html.clone(),
+        source,
+    })?;
+    Ok(ReportSummary {
+        html,
+        figures: all_figures,
+        groups: summaries,
+        notes,
+    })
+}

@@ -1,0 +1,189 @@
+use magevo_report::files::*;
+use magevo_report::*;
+use std::path::{Path, PathBuf};
+
+fn human() -> Vec<[f64; 2]> {
+    let s = 0.707;
+    vec![
+        [s, s],
+        [0.0, 1.0],
+        [-s, s],
+        [-1.0, 0.0],
+        [-s, -s],
+        [0.0, -1.0],
+        [s, -s],
+        [1.0, 0.0],
+        [s, s],
+    ]
+}
+
+fn gait(scale: f64) -> Trajectory {
+    let t_s: Vec<f64> = (0..=20).map(|k| k as f64 * 0.01).collect();
+    let pos_mm = t_s
+        .iter()
+        .map(|t| {
+            (0..9)
+                .map(|i| {
+                    let u = (i as f64 + 0.5) / 9.0;
+                    let arch = (t * 10.0 * std::f64::consts::TAU).sin().max(0.0) * 0.4;
+                    [
+                        0.0,
+                        3.855 + 3.7 * u + t * 10.0 * scale,
+                        0.09 + arch * (u * std::f64::consts::PI).sin(),
+                    ]
+                })
+                .collect()
+        })
+        .collect();
+    Trajectory {
+        dim: 2,
+        segments: 9,
+        t_s,
+        pos_mm,
+    }
+}
+
+fn make_run(
+    dir: &Path,
+    label: &str,
+    algorithm: &str,
+    seed: u64,
+    scale: f64,
+    with_optional: bool,
+) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let info = RunInfo {
+        label: label.into(),
+        algorithm: algorithm.into(),
+        preset: "thesis".into(),
+        seed,
+        encoding: "direct".into(),
+        dim: 2,
+        segments: 9,
+        popsize: 12,
+        generations: 10,
+        human_mm: Some(2.63),
+        human_magnetization: human(),
+        status: "finished".into(),
+        extra: Default::default(),
+    };
+    write_run_info(&dir.join(RUN_INFO_FILE), &info).unwrap();
+    let mut best = 0.0f64;
+    let rows: Vec<GenerationRow> = (0..10)
+        .map(|g| {
+            let b = scale * (1.5 + 0.2 * g as f64 + 0.1 * ((g + seed) as f64).sin());
+            best = best.max(b);
+            GenerationRow {
+                generation: g,
+                evaluations: (g + 1) * 12,
+                best_mm: b,
+                best_so_far_mm: best,
+                mean_mm: b * 0.6,
+                sigma: (algorithm == "cmaes").then_some(0.5),
+                restart: 0,
+                failures: g / 4,
+                wall_s: 30.0 * (g + 1) as f64,
+            }
+        })
+        .collect();
+    write_generations(&dir.join(GENERATIONS_FILE), &rows).unwrap();
+    if with_optional {
+        let design = DesignFile {
+            fitness_mm: Some(best),
+            encoding: "direct".into(),
+            vector: vec![0.3; 18],
+            magnetization: (0..9)
+                .map(|i| [0.1 * i as f64 - 0.4, 0.8 - 0.15 * i as f64])
+                .collect(),
+            source: None,
+        };
+        write_design(&dir.join(BEST_FILE), &design).unwrap();
+        let t: Vec<f64> = (0..300).map(|k| k as f64 * 0.002).collect();
+        let b = t
+            .iter()
+            .map(|t| [0.0, -8.0 * ((t % 0.1) * 10.0), -3.0 * ((t % 0.1) * 10.0)])
+            .collect();
+        write_field(&dir.join(FIELD_FILE), &FieldSeries { t_s: t, b_mt: b }).unwrap();
+        std::fs::create_dir_all(dir.join("gait")).unwrap();
+        write_trajectory(&dir.join(BEST_GAIT_FILE), &gait(scale)).unwrap();
+        write_trajectory(&dir.join(HUMAN_GAIT_FILE), &gait(0.7)).unwrap();
+    }
+    dir.to_path_buf()
+}
+
+#[test]
+fn report_from_two_groups() {
+    let tmp = tempfile::tempdir().unwrap();
+    let keep = std::env::var_os("MAGEVO_KEEP_PLOTS").map(PathBuf::from);
+    let root = keep.as_deref().unwrap_or(tmp.path());
+    let runs = vec![
+        make_run(&root.join("cma1"), "CMA-ES (thesis)", "cmaes", 1, 1.4, true),
+        make_run(
+            &root.join("cma2"),
+            "CMA-ES (thesis)",
+            "cmaes",
+            2,
+            1.2,
+            false,
+        ),
+        make_run(&root.join("ga1"), "GA (thesis)", "ga", 1, 0.9, false),
+        make_run(&root.join("ga2"), "GA <baseline>", "ga", 2, 0.8, false),
+    ];
+    let out = root.join("report");
+    let s = build_report(&runs, &out).unwrap();
+    assert_eq!(s.html, out.join("report.html"));
+    assert_eq!(s.groups.len(), 3);
+    let g = &s.groups[0];
+    assert_eq!(g.label, "CMA-ES (thesis)");
+    assert_eq!(g.seeds, vec![1, 2]);
+    assert_eq!(g.best_seed, Some(1));
+    assert_eq!(g.evaluations, 240);
+    assert_eq!(g.failures, 4);
+    assert_eq!(g.wall_s, 600.0);
+    let pct = g.best_over_human_pct.unwrap();
+    assert!((pct - 100.0 * g.best_mm.unwrap() / 2.63).abs() < 1e-9);
+    let html = std::fs::read_to_string(&s.html).unwrap();
+    assert!(html.contains("<table class=\"summary\">"));
+    assert!(html.contains("CMA-ES (thesis)") && html.contains("GA &lt;baseline&gt;"));
+    assert!(html.contains(&format!("{:.3}", g.best_mm.unwrap())));
+    assert!(html.contains("2.630"));
+    let imgs = html.matches("src=\"data:image/png;base64,").count();
+    // 3 fitness + compare + designs + field + 1 gait (only cma has gait files)
+    assert_eq!(imgs, 7, "{imgs} images");
+    assert_eq!(s.figures.len(), 7);
+    for f in &s.figures {
+        assert!(f.png.starts_with(&out) && f.png.exists() && f.svg.exists());
+    }
+    // Missing optional files are noted, not fatal.
+    assert!(
+        s.notes
+            .iter()
+            .any(|n| n.contains("GA (thesis)") && n.contains("best.toml")),
+        "{:?}",
+        s.notes
+    );
+    assert!(html.contains("Skipped"));
+}
+
+#[test]
+fn report_minimal_run_and_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = make_run(&tmp.path().join("only"), "GA", "ga", 7, 1.0, false);
+    let s = build_report(std::slice::from_ref(&r), &tmp.path().join("out")).unwrap();
+    assert_eq!(s.groups.len(), 1);
+    assert!(s.notes.iter().any(|n| n.contains("field.csv")));
+    // Not a run dir: names the path and the missing file.
+    let bogus = tmp.path().join("bogus");
+    std::fs::create_dir_all(&bogus).unwrap();
+    let e = build_report(&[r, bogus.clone()], &tmp.path().join("out2"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&bogus.display().to_string()) && e.contains("run.json"),
+        "{e}"
+    );
+    assert!(matches!(
+        build_report(&[], tmp.path()),
+        Err(ReportError::NoRuns)
+    ));
+}
