@@ -691,7 +691,7 @@ fn draw_field<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &FieldSeries
     }
     lines.push(("B_y", pts(&|b| b[1]), series_color(0), 2));
     lines.push(("B_z", pts(&|b| b[2]), series_color(3), 2));
-    lines.push(("|B|", pts(&|b| mag(b)), BLACK, 1));
+    lines.push(("|B|", pts(&|b| mag(b)), RGBColor(60, 60, 60), 2));
     for (name, p, c, wdt) in lines {
         chart
             .draw_series(LineSeries::new(p, c.stroke_width(wdt)))?

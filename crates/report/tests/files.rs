@@ -52,6 +52,14 @@ fn atomic_write_replaces_and_leaves_no_temp() {
         .map(|e| e.unwrap().file_name())
         .collect();
     assert_eq!(names.len(), 1, "{names:?}");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = fs::metadata(&p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o644, "temp-file mode must not leak");
+    }
+    // A missing directory is an error, not a panic, and creates nothing.
+    assert!(atomic_write(&dir.path().join("no/such/dir.txt"), b"x").is_err());
 }
 
 #[test]
