@@ -1,1 +1,433 @@
-fn main() {}
+//! `magevo`: the command line. Arguments are validated into a configuration in one place per
+//! subcommand, then handed to one library function; everything else lives in the crates.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use magevo_run::optimize::{RunObserver, StopReason};
+use magevo_run::{Experiment, ExperimentOverrides, LocalExecutor, OptimizeOptions};
+use magevo_scenario::Scenario;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(
+    name = "magevo",
+    version,
+    about = "Design small-scale magnetic soft robots by evolution (MPM + CMA-ES)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate one robot (the built-in walker with the human design by default, in 3D).
+    Simulate(SimulateArgs),
+    /// Optimize a design (CMA-ES on the walker in 2D, thesis settings, by default).
+    Optimize(OptimizeArgs),
+    /// Draw the figures and report.html from run directories.
+    Report {
+        /// Run directories.
+        #[arg(required = true)]
+        run_dirs: Vec<PathBuf>,
+        /// Output directory (default: report/ next to the first run).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Re-simulate the best designs of a run at another fidelity (e.g. --dim 3).
+    Verify {
+        /// The run directory.
+        run_dir: PathBuf,
+        /// Dimension of the check (default 3).
+        #[arg(long, default_value_t = 3)]
+        dim: usize,
+        /// Number of best distinct designs to check.
+        #[arg(long, default_value_t = 3)]
+        top: usize,
+        /// Simulated time, s (default: the run's).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Further scenario overrides.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Parallel simulations (0 = one per core).
+        #[arg(long, default_value_t = 0)]
+        workers: usize,
+        /// Output directory (default: RUN_DIR/verify).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Measure engine throughput; prints JSON.
+    Bench {
+        /// Multiply the number of steps (0.1 for a quick look).
+        #[arg(long, default_value_t = 1.0)]
+        scale: f64,
+    },
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// A scenario file (default: the built-in walker).
+    scenario: Option<PathBuf>,
+    /// thesis (default) or thesis-code.
+    #[arg(long)]
+    preset: Option<String>,
+    /// human, a design file (best.toml), or comma-separated values y1,z1,y2,z2,...
+    #[arg(long)]
+    design: Option<String>,
+    /// 2 or 3.
+    #[arg(long)]
+    dim: Option<usize>,
+    /// Simulated time, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Override any scenario key by its dotted path.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Output directory.
+    #[arg(long, default_value = "out/simulate")]
+    out: PathBuf,
+    /// Write animation.gif (and .mp4 with ffmpeg), a frame every this many ms of simulated time.
+    #[arg(long, value_name = "MS", num_args = 0..=1, default_missing_value = "1")]
+    animate: Option<f64>,
+    /// Write VTK particle files (and particles.pvd) every this many ms of simulated time.
+    #[arg(long, value_name = "MS", num_args = 0..=1, default_missing_value = "5")]
+    vtk: Option<f64>,
+    /// Write field.csv and the field plot.
+    #[arg(long)]
+    field_plot: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct OptimizeArgs {
+    /// An experiment file (default: the built-in thesis study, one seed).
+    experiment: Option<PathBuf>,
+    /// cmaes or ga.
+    #[arg(long)]
+    algorithm: Option<String>,
+    /// Master seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Generations.
+    #[arg(long)]
+    generations: Option<u64>,
+    /// Candidates per generation.
+    #[arg(long)]
+    popsize: Option<usize>,
+    /// thesis (default) or thesis-code.
+    #[arg(long)]
+    preset: Option<String>,
+    /// A test function instead of a robot: NAME:N, e.g. sphere:10.
+    #[arg(long)]
+    objective: Option<String>,
+    /// Stop when the best fitness reaches this value (mm, or f for test functions).
+    #[arg(long)]
+    target: Option<f64>,
+    /// Parallel evaluations (0 = one per core).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Override any experiment key by its dotted path (scenario keys: scenario.KEY).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// The run directory.
+    #[arg(long, default_value = "out/optimize")]
+    out: PathBuf,
+    /// Continue the run in --out from its checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Stop (resumably) after this many seconds of wall time.
+    #[arg(long, value_name = "S")]
+    max_wall: Option<f64>,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => simulate(a),
+        Command::Optimize(a) => optimize(a),
+        Command::Report { run_dirs, out } => report(run_dirs, out),
+        Command::Verify {
+            run_dir,
+            dim,
+            top,
+            duration,
+            sets,
+            workers,
+            out,
+        } => verify(run_dir, dim, top, duration, sets, workers, out),
+        Command::Bench { scale } => bench(scale),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn cancel_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    // If the handler cannot be installed (already installed, no signals), Ctrl-C just kills.
+    let _ = ctrlc::set_handler(move || {
+        if f.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: finishing cleanly (press Ctrl-C again to abort)");
+    });
+    flag
+}
+
+fn bar(len: u64, quiet: bool, template: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template(template)
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb
+}
+
+fn simulate(a: SimulateArgs) -> Result<()> {
+    let mut sets = Vec::new();
+    if let Some(d) = a.dim {
+        sets.push(format!("dim={d}"));
+    }
+    if let Some(t) = a.duration {
+        sets.push(format!("duration_s={t}"));
+    }
+    sets.extend(a.sets.iter().cloned());
+    let scenario = Scenario::load(a.scenario.as_deref(), a.preset.as_deref(), &sets)?;
+    let (magnetization, label) = match &a.design {
+        Some(d) => magevo_run::simulate::parse_design(d, scenario.config.robot.segments)?,
+        None => (
+            scenario.config.robot.magnetization.clone(),
+            "scenario".to_string(),
+        ),
+    };
+    let dt = scenario.dt();
+    let to_steps = |ms: f64| -> Result<u64> {
+        if !(ms.is_finite() && ms > 0.0) {
+            bail!("frame intervals must be > 0 ms, got {ms}");
+        }
+        Ok(((ms * 1e-3 / dt).round() as u64).max(1))
+    };
+    let opts = magevo_run::simulate::SimulateOptions {
+        out: a.out.clone(),
+        animation_every: a.animate.map(to_steps).transpose()?,
+        vtk_every: a.vtk.map(to_steps).transpose()?,
+        field_plot: a.field_plot,
+        design_label: label,
+    };
+    let pb = bar(
+        scenario.total_steps(),
+        a.quiet,
+        "{spinner} {msg} [{bar:40}] {percent}% {elapsed_precise} ETA {eta}",
+    );
+    pb.set_message(format!("{}D {}", scenario.config.dim, scenario.config.name));
+    let quiet = a.quiet;
+    let mut on_start = |cfl: &magevo_run::CflReport, particles: usize, steps: u64| {
+        if !quiet {
+            eprintln!(
+                "{particles} particles, {steps} steps of {:.3e} s; CFL dt·c/dx = {:.3} (limit {}), {:.2} cells across the thinnest extent",
+                cfl.dt, cfl.cfl_number, cfl.max_cfl, cfl.cells_across_thinnest
+            );
+        }
+    };
+    let cancel = cancel_flag();
+    let report = magevo_run::simulate::simulate(
+        &scenario,
+        &magnetization,
+        &opts,
+        &cancel,
+        &mut |step, _| pb.set_position(step),
+        &mut on_start,
+    )?;
+    pb.finish_and_clear();
+    let o = &report.outcome;
+    println!(
+        "fitness {:.4} mm (distance {:.4} mm, {}), {} particles, {} steps, {:.1} s wall, {:.2} M particle-steps/s",
+        o.fitness_mm,
+        o.distance_mm,
+        o.termination.name(),
+        o.particles,
+        o.steps,
+        o.wall_s,
+        o.particle_steps_per_s / 1e6
+    );
+    println!("height rule: {}", o.height_rule);
+    for n in &report.notes {
+        eprintln!("note: {n}");
+    }
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+struct Progress {
+    pb: ProgressBar,
+    best: f64,
+    generations: u64,
+}
+
+impl RunObserver for Progress {
+    fn on_start(&mut self, info: &magevo_report::files::RunInfo, done: u64, workers: usize) {
+        self.pb.set_length(self.generations);
+        self.pb.set_position(done);
+        if let Some(h) = info.human_mm {
+            self.pb.println(format!("human design: {h:.4}"));
+        }
+        self.pb.println(format!(
+            "{} seed {} on {workers} workers",
+            info.label, info.seed
+        ));
+    }
+    fn on_generation_start(&mut self, generation: u64, candidates: usize) {
+        self.pb.set_message(format!(
+            "gen {generation}: {candidates} evaluations, best so far {:.4}",
+            self.best
+        ));
+    }
+    fn on_generation(&mut self, row: &magevo_report::files::GenerationRow) {
+        self.best = row.best_so_far_mm;
+        self.pb.set_position(row.generation + 1);
+        self.pb.set_message(format!(
+            "gen {}: {} evaluations, best {:.4}, best so far {:.4}",
+            row.generation, row.evaluations, row.best_mm, row.best_so_far_mm
+        ));
+    }
+}
+
+fn optimize(a: OptimizeArgs) -> Result<()> {
+    let exp = if a.resume {
+        let mut e = magevo_run::optimize::resolved_experiment(&a.out)?;
+        if let Some(g) = a.generations {
+            e.config.generations = g;
+        }
+        if a.experiment.is_some() || a.seed.is_some() || a.algorithm.is_some() || !a.sets.is_empty()
+        {
+            eprintln!("note: --resume uses {}/config.resolved.toml; other settings are ignored (except --generations)", a.out.display());
+        }
+        e
+    } else {
+        let o = ExperimentOverrides {
+            algorithm: a.algorithm.clone(),
+            seed: a.seed,
+            generations: a.generations,
+            popsize: a.popsize,
+            objective: a.objective.clone(),
+            target: a.target,
+            workers: a.workers,
+            sets: a.sets.clone(),
+        };
+        Experiment::load(a.experiment.as_deref(), a.preset.as_deref(), &o)?
+    };
+    let executor =
+        LocalExecutor::new(a.workers.unwrap_or(exp.config.workers)).map_err(anyhow::Error::msg)?;
+    let opts = OptimizeOptions {
+        out: a.out.clone(),
+        resume: a.resume,
+        cancel: cancel_flag(),
+        evaluations_done: Default::default(),
+        max_wall: a.max_wall.map(Duration::from_secs_f64),
+    };
+    let pb = bar(
+        exp.config.generations,
+        a.quiet,
+        "{spinner} [{bar:30}] {pos}/{len} gen {elapsed_precise} ETA {eta} {msg}",
+    );
+    let mut progress = Progress {
+        pb,
+        best: f64::NAN,
+        generations: exp.config.generations,
+    };
+    let summary = magevo_run::optimize(&exp, &executor, &opts, &mut progress)
+        .with_context(|| format!("run {}", a.out.display()))?;
+    progress.pb.finish_and_clear();
+    let best = summary
+        .best
+        .as_ref()
+        .map(|b| format!("{:.4}", b.fitness))
+        .unwrap_or_else(|| "none".into());
+    println!(
+        "{}: {} generations, {} evaluations ({} failed), best {best}, {:.1} s wall",
+        summary.stop.name(),
+        summary.generations,
+        summary.evaluations,
+        summary.failures,
+        summary.wall_s
+    );
+    if let Some(n) = summary.evaluations_to_target {
+        println!("target reached after {n} evaluations");
+    }
+    if summary.stop.resumable() {
+        println!(
+            "resume with: magevo optimize --out {} --resume",
+            a.out.display()
+        );
+    }
+    if matches!(summary.stop, StopReason::Cancelled) {
+        std::process::exit(130);
+    }
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn report(run_dirs: Vec<PathBuf>, out: Option<PathBuf>) -> Result<()> {
+    let out = out.unwrap_or_else(|| {
+        run_dirs[0]
+            .parent()
+            .map(|p| p.join("report"))
+            .unwrap_or_else(|| PathBuf::from("report"))
+    });
+    let s = magevo_report::build_report(&run_dirs, &out)?;
+    for n in &s.notes {
+        eprintln!("note: {n}");
+    }
+    println!("wrote {} ({} figures)", s.html.display(), s.figures.len());
+    Ok(())
+}
+
+fn verify(
+    run_dir: PathBuf,
+    dim: usize,
+    top: usize,
+    duration: Option<f64>,
+    mut sets: Vec<String>,
+    workers: usize,
+    out: Option<PathBuf>,
+) -> Result<()> {
+    sets.insert(0, format!("dim={dim}"));
+    if let Some(d) = duration {
+        sets.insert(1, format!("duration_s={d}"));
+    }
+    let executor = LocalExecutor::new(workers).map_err(anyhow::Error::msg)?;
+    let rows = magevo_run::verify::verify(&run_dir, &sets, top, out.as_deref(), &executor)?;
+    println!("rank  search_mm  verify_mm  reason");
+    for r in &rows {
+        println!(
+            "{:>4}  {:>9.4}  {:>9.4}  {}",
+            r.rank, r.search_fitness_mm, r.verify_fitness_mm, r.verify_reason
+        );
+    }
+    Ok(())
+}
+
+fn bench(scale: f64) -> Result<()> {
+    if !(scale.is_finite() && scale > 0.0) {
+        bail!("--scale must be > 0, got {scale}");
+    }
+    let r = magevo_run::bench::bench(scale)?;
+    println!("{}", serde_json::to_string_pretty(&r)?);
+    Ok(())
+}

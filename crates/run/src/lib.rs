@@ -1,1 +1,34 @@
-//! placeholder
+//! # magevo-run: the jobs
+//!
+//! Joins the scenario layer and the optimizers into the product's jobs: `simulate` one robot,
+//! `optimize` a design (with resumable run directories), `verify` a run's winners at another
+//! fidelity, and `bench` the engine. It owns the experiment file, the [`problem::Problem`] seam
+//! (a vector in, an [`problem::Evaluation`] out), the [`executor::Executor`] seam (local threads
+//! here; the Python package plugs Ray in), run directories and checkpoints.
+//!
+//! ## Where things live
+//! - [`experiment`]: the experiment file, presets, layering.
+//! - [`problem`]: robot and test-function problems.
+//! - [`executor`]: the local parallel executor.
+//! - [`optimize`]: the generation loop, observers, stop reasons.
+//! - [`checkpoint`], [`rundir`]: what a run directory holds and how it is kept consistent.
+//! - [`simulate`]: one robot with its outputs (summary, trajectory, animation, VTK, field plot).
+//! - [`verify`]: re-simulating a run's best designs.
+//! - [`bench`]: throughput figures.
+
+pub mod bench;
+pub mod checkpoint;
+pub mod error;
+pub mod executor;
+pub mod experiment;
+pub mod optimize;
+pub mod problem;
+pub mod rundir;
+pub mod simulate;
+pub mod verify;
+
+pub use error::RunError;
+pub use executor::{Executor, LocalExecutor};
+pub use experiment::{Experiment, ExperimentOverrides};
+pub use magevo_mpm::CflReport;
+pub use optimize::{optimize, OptimizeOptions, RunObserver, RunSummary, StopReason};

@@ -1,0 +1,83 @@
+//! The checkpoint: solver + state, and how far the run's files had grown when it was written.
+//!
+//! Written atomically after every generation, after that generation's lines were appended. On
+//! resume the CSV and JSONL files are cut back to the recorded lengths, so lines appended by a
+//! generation that was interrupted (even by `kill -9`) are dropped and that generation is redone,
+//! identically, from the restored optimizer state.
+
+use crate::error::RunError;
+use magevo_evolve::Solver;
+use magevo_report::files::atomic_write;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Version of the checkpoint format.
+pub const FORMAT: u32 = 1;
+
+/// The best design found so far.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BestRecord {
+    /// Fitness in the problem's units.
+    pub fitness: f64,
+    /// The design vector.
+    pub x: Vec<f64>,
+    /// Generation it was evaluated in.
+    pub generation: u64,
+    /// Index in that generation.
+    pub index: usize,
+}
+
+/// Everything needed to continue a run exactly.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// [`FORMAT`].
+    pub format: u32,
+    /// The optimizer's whole state as JSON ([`Solver::to_json`]: floats round-trip exactly).
+    pub solver: String,
+    /// Generations completed.
+    pub generations_done: u64,
+    /// Evaluations completed.
+    pub evaluations: u64,
+    /// Failed evaluations so far.
+    pub failures: u64,
+    /// Wall time of the run so far, s (summed over sessions).
+    pub wall_s: f64,
+    /// The best design so far.
+    pub best: Option<BestRecord>,
+    /// Byte length of generations.csv after the last completed generation.
+    pub generations_bytes: u64,
+    /// Byte length of evaluations.jsonl after the last completed generation.
+    pub evaluations_bytes: u64,
+    /// Why the run stopped, once it has finished.
+    pub finished: Option<String>,
+}
+
+impl Checkpoint {
+    /// Writes the checkpoint atomically.
+    pub fn save(&self, path: &Path) -> Result<(), RunError> {
+        let text = serde_json::to_string(self).map_err(|e| RunError::Other(e.to_string()))?;
+        atomic_write(path, text.as_bytes()).map_err(RunError::io(path))
+    }
+
+    /// Reads a checkpoint.
+    pub fn load(path: &Path) -> Result<Self, RunError> {
+        let text = std::fs::read_to_string(path).map_err(RunError::io(path))?;
+        let c: Checkpoint = serde_json::from_str(&text).map_err(|e| RunError::Resume {
+            dir: path.display().to_string(),
+            reason: format!("checkpoint does not parse: {e}"),
+        })?;
+        if c.format != FORMAT {
+            return Err(RunError::Resume {
+                dir: path.display().to_string(),
+                reason: format!("checkpoint format {} is not {FORMAT}", c.format),
+            });
+        }
+        Ok(c)
+    }
+
+    /// The optimizer state.
+    pub fn solver(&self) -> Result<Solver, RunError> {
+        Solver::from_json(&self.solver)
+            .map_err(|e| RunError::Other(format!("checkpoint solver state: {e}")))
+    }
+}

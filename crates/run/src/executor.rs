@@ -1,0 +1,97 @@
+//! Executors: where a generation's evaluations run.
+//!
+//! The local executor runs one evaluation per worker thread and returns the results in candidate
+//! order, so the number of threads never changes a result. A cluster executor implements the same
+//! trait (the Python package drives Ray through the same ask/tell seam).
+
+use crate::problem::{Evaluation, Problem};
+use rayon::prelude::*;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// Runs a batch of evaluations.
+pub trait Executor {
+    /// Evaluates every candidate; the result at index i belongs to candidate i. `done` is
+    /// incremented as evaluations finish (for progress bars).
+    fn evaluate(
+        &self,
+        problem: &dyn Problem,
+        candidates: &[Vec<f64>],
+        cancel: &AtomicBool,
+        done: &AtomicUsize,
+    ) -> Vec<Evaluation>;
+    /// Number of evaluations that run at once.
+    fn workers(&self) -> usize;
+}
+
+/// Evaluations on a local thread pool, one simulation per thread.
+pub struct LocalExecutor {
+    pool: rayon::ThreadPool,
+}
+
+impl LocalExecutor {
+    /// A pool of `workers` threads (0 = one per core).
+    pub fn new(workers: usize) -> Result<Self, String> {
+        let n = if workers == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            workers
+        };
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(|i| format!("magevo-worker-{i}"))
+            .build()
+            .map(|pool| Self { pool })
+            .map_err(|e| format!("cannot start {n} worker threads: {e}"))
+    }
+}
+
+/// Evaluates one candidate, turning a panic into a recorded failure.
+pub fn evaluate_guarded(problem: &dyn Problem, x: &[f64], cancel: &AtomicBool) -> Evaluation {
+    match catch_unwind(AssertUnwindSafe(|| problem.evaluate(x, cancel))) {
+        Ok(e) => e,
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            Evaluation {
+                fitness: f64::NAN,
+                distance_mm: 0.0,
+                reason: "error".into(),
+                terminated_early: true,
+                error: Some(format!("the evaluation panicked: {msg}")),
+                wall_s: 0.0,
+                trajectory: None,
+            }
+        }
+    }
+}
+
+impl Executor for LocalExecutor {
+    fn evaluate(
+        &self,
+        problem: &dyn Problem,
+        candidates: &[Vec<f64>],
+        cancel: &AtomicBool,
+        done: &AtomicUsize,
+    ) -> Vec<Evaluation> {
+        self.pool.install(|| {
+            candidates
+                .par_iter()
+                .with_max_len(1)
+                .map(|x| {
+                    let e = evaluate_guarded(problem, x, cancel);
+                    done.fetch_add(1, Ordering::Relaxed);
+                    e
+                })
+                .collect()
+        })
+    }
+    fn workers(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+}

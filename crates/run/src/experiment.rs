@@ -1,0 +1,442 @@
+//! The experiment file: what to optimize, with which algorithm, for how long, and where.
+//!
+//! Layers, lowest first: the built-in defaults, the preset (`thesis` or `thesis-code`), the
+//! experiment file, the command-line flags (`--seed`, `--generations`, ...) and `--set key=value`.
+//! The scenario inside is layered the same way: its preset, then `scenario_file`, then the inline
+//! `[scenario]` table. The fully resolved experiment is written as `config.resolved.toml`.
+
+use crate::error::RunError;
+use magevo_evolve::{CmaEsOptions, GaOptions, RestartConfig, SolverConfig};
+use magevo_scenario::overrides::{self, apply_set, merge, parse_table};
+use magevo_scenario::{Encoding, Scenario, PRESETS};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use toml::Table;
+
+/// How the first CMA-ES mean is chosen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum X0Config {
+    /// "zero" (the thesis text), "random" (uniform in the bounds, the published code), or
+    /// "human" (the human design, components encoding only).
+    Named(String),
+    /// An explicit point.
+    Point(Vec<f64>),
+}
+
+/// The experiment file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Label that groups the seeds of one study in the report. Default: built from algorithm,
+    /// restart rule, preset and encoding, e.g. "CMA-ES (thesis)".
+    #[serde(default)]
+    pub label: Option<String>,
+    /// The preset the experiment was resolved with (informational once resolved).
+    #[serde(default = "d_preset")]
+    pub preset: String,
+    /// "cmaes" (default) or "ga".
+    #[serde(default = "d_algorithm")]
+    pub algorithm: String,
+    /// Master seed: every random stream of the run is derived from it. Default 1.
+    #[serde(default = "d_seed")]
+    pub seed: u64,
+    /// Generations to run (the run's budget). Default 100.
+    #[serde(default = "d_generations")]
+    pub generations: u64,
+    /// Candidates per generation (λ of CMA-ES, population of the GA). Default 12.
+    #[serde(default = "d_popsize")]
+    pub popsize: usize,
+    /// CMA-ES initial step size σ0 in the encoding's units. Default 1 (thesis text); the
+    /// `thesis-code` preset uses 0.1.
+    #[serde(default = "d_sigma0")]
+    pub sigma0: f64,
+    /// CMA-ES initial mean: "zero", "random", "human" or a list of values. Default "zero".
+    #[serde(default = "d_x0")]
+    pub x0: X0Config,
+    /// How a vector of reals becomes a design. Default `{ encoding = "components" }`.
+    #[serde(default)]
+    pub encoding: Encoding,
+    /// Parallel evaluations; 0 (default) means one per core.
+    #[serde(default)]
+    pub workers: usize,
+    /// Wall-clock limit of one evaluation in s; a run past it is recorded as `timeout` and
+    /// penalised. Default 3600.
+    #[serde(default = "d_timeout")]
+    pub eval_timeout_s: f64,
+    /// Optimize a test function instead of a robot: "NAME:N", e.g. "sphere:10".
+    #[serde(default)]
+    pub objective: Option<String>,
+    /// Stop when the best fitness reaches this value (mm for robots, f for test functions).
+    #[serde(default)]
+    pub target: Option<f64>,
+    /// A scenario file, relative to the experiment file.
+    #[serde(default)]
+    pub scenario_file: Option<String>,
+    /// Inline scenario keys, laid over `scenario_file`. Default: the walker in 2D.
+    #[serde(default)]
+    pub scenario: Table,
+    /// CMA-ES options beyond σ0 and λ (pycma's defaults).
+    #[serde(default)]
+    pub cmaes: CmaEsOptions,
+    /// GA options beyond the population size.
+    #[serde(default)]
+    pub ga: GaOptions,
+    /// Restart strategy. For `target`, `target` is in the problem's own units (mm walked for a
+    /// robot): the thesis's rule is `{ strategy = "target", target = 0.5, by_generation = 20 }`.
+    #[serde(default)]
+    pub restart: RestartConfig,
+}
+
+fn d_preset() -> String {
+    "thesis".into()
+}
+fn d_algorithm() -> String {
+    "cmaes".into()
+}
+fn d_seed() -> u64 {
+    1
+}
+fn d_generations() -> u64 {
+    100
+}
+fn d_popsize() -> usize {
+    12
+}
+fn d_sigma0() -> f64 {
+    1.0
+}
+fn d_x0() -> X0Config {
+    X0Config::Named("zero".into())
+}
+fn d_timeout() -> f64 {
+    3600.0
+}
+
+/// The experiment part of a preset.
+pub fn preset_experiment(name: &str) -> Result<Table, RunError> {
+    let text = match name {
+        "thesis" => {
+            r#"
+preset = "thesis"
+sigma0 = 1.0
+x0 = "zero"
+[cmaes]
+no_convergence_stop = true
+"#
+        }
+        "thesis-code" => {
+            r#"
+preset = "thesis-code"
+sigma0 = 0.1
+x0 = "random"
+[ga.mutation]
+kind = "code"
+individual_probability = 0.2
+per_gene_probability = 0.2
+step = 0.1
+"#
+        }
+        other => {
+            return Err(RunError::invalid(
+                "--preset",
+                "preset",
+                other,
+                format!("one of {}", PRESETS.join(", ")),
+            ))
+        }
+    };
+    Ok(parse_table(text, "preset")?)
+}
+
+/// Command-line values that override the file (each `None` leaves the file's value).
+#[derive(Debug, Clone, Default)]
+pub struct ExperimentOverrides {
+    /// --algorithm
+    pub algorithm: Option<String>,
+    /// --seed
+    pub seed: Option<u64>,
+    /// --generations
+    pub generations: Option<u64>,
+    /// --popsize
+    pub popsize: Option<usize>,
+    /// --objective
+    pub objective: Option<String>,
+    /// --target
+    pub target: Option<f64>,
+    /// --workers
+    pub workers: Option<usize>,
+    /// --set key=value, in order.
+    pub sets: Vec<String>,
+}
+
+/// A resolved, validated experiment.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    /// The resolved configuration (scenario table fully merged).
+    pub config: ExperimentConfig,
+    /// The robot scenario, unless the objective is a test function.
+    pub scenario: Option<Scenario>,
+    /// Where it came from.
+    pub source: String,
+}
+
+impl Experiment {
+    /// Loads an experiment: preset, then file, then overrides.
+    pub fn load(
+        path: Option<&Path>,
+        preset: Option<&str>,
+        o: &ExperimentOverrides,
+    ) -> Result<Self, RunError> {
+        let (file_table, source, base_dir) = match path {
+            Some(p) => {
+                let text = std::fs::read_to_string(p).map_err(RunError::io(p))?;
+                (
+                    parse_table(&text, &p.display().to_string())?,
+                    p.display().to_string(),
+                    p.parent().map(Path::to_path_buf),
+                )
+            }
+            None => (Table::new(), "built-in".to_string(), None),
+        };
+        // The preset named on the command line wins over one named in the file.
+        let preset_name = preset
+            .map(str::to_string)
+            .or_else(|| {
+                file_table
+                    .get("preset")
+                    .and_then(|v| v.as_str())
+                    .map(str::to_string)
+            })
+            .unwrap_or_else(|| "thesis".into());
+        let mut table = preset_experiment(&preset_name)?;
+        merge(&mut table, file_table);
+        let mut set = |k: &str, v: toml::Value| {
+            table.insert(k.to_string(), v);
+        };
+        if let Some(a) = &o.algorithm {
+            set("algorithm", toml::Value::String(a.clone()));
+        }
+        if let Some(s) = o.seed {
+            set("seed", toml::Value::Integer(s as i64));
+        }
+        if let Some(g) = o.generations {
+            set("generations", toml::Value::Integer(g as i64));
+        }
+        if let Some(p) = o.popsize {
+            set("popsize", toml::Value::Integer(p as i64));
+        }
+        if let Some(obj) = &o.objective {
+            set("objective", toml::Value::String(obj.clone()));
+        }
+        if let Some(t) = o.target {
+            set("target", toml::Value::Float(t));
+        }
+        if let Some(w) = o.workers {
+            set("workers", toml::Value::Integer(w as i64));
+        }
+        table.insert("preset".into(), toml::Value::String(preset_name.clone()));
+        for s in &o.sets {
+            apply_set(&mut table, s)?;
+        }
+        Self::from_table(table, &source, base_dir.as_deref(), true)
+    }
+
+    /// Reads a run directory's `config.resolved.toml`.
+    pub fn load_resolved(path: &Path) -> Result<Self, RunError> {
+        let text = std::fs::read_to_string(path).map_err(RunError::io(path))?;
+        let table = parse_table(&text, &path.display().to_string())?;
+        Self::from_table(table, &path.display().to_string(), None, false)
+    }
+
+    /// Builds the experiment from its merged table. `layer_scenario` lays the preset's scenario
+    /// part and the scenario file under the inline table (a resolved file has them merged already).
+    fn from_table(
+        table: Table,
+        source: &str,
+        base_dir: Option<&Path>,
+        layer_scenario: bool,
+    ) -> Result<Self, RunError> {
+        let mut config: ExperimentConfig =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| magevo_scenario::ScenarioError::Parse {
+                    file: source.into(),
+                    message: e.to_string(),
+                })?;
+        let scenario = if config.objective.is_some() {
+            None
+        } else {
+            let scenario_table = if layer_scenario {
+                // optimize searches in 2D unless told otherwise (the fast mode).
+                let mut t = parse_table("dim = 2", "built-in")?;
+                merge(&mut t, magevo_scenario::preset_scenario(&config.preset)?);
+                if let Some(f) = &config.scenario_file {
+                    let p: PathBuf = base_dir
+                        .map(|d| d.join(f))
+                        .unwrap_or_else(|| PathBuf::from(f));
+                    let text = std::fs::read_to_string(&p).map_err(RunError::io(&p))?;
+                    merge(
+                        &mut t,
+                        overrides::parse_table(&text, &p.display().to_string())?,
+                    );
+                }
+                merge(&mut t, std::mem::take(&mut config.scenario));
+                t
+            } else {
+                std::mem::take(&mut config.scenario)
+            };
+            let s = Scenario::from_table(scenario_table, &format!("{source} [scenario]"))?;
+            // Keep the resolved scenario inline so config.resolved.toml stands alone.
+            config.scenario = toml::Value::try_from(&s.config)
+                .ok()
+                .and_then(|v| v.as_table().cloned())
+                .unwrap_or_default();
+            config.scenario_file = None;
+            Some(s)
+        };
+        let e = Self {
+            config,
+            scenario,
+            source: source.to_string(),
+        };
+        e.validate()?;
+        Ok(e)
+    }
+
+    /// Checks the experiment's own values.
+    pub fn validate(&self) -> Result<(), RunError> {
+        let c = &self.config;
+        let f = self.source.as_str();
+        if !["cmaes", "ga"].contains(&c.algorithm.as_str()) {
+            return Err(RunError::invalid(
+                f,
+                "algorithm",
+                &c.algorithm,
+                "\"cmaes\" or \"ga\"",
+            ));
+        }
+        if c.generations == 0 || c.generations > 1_000_000 {
+            return Err(RunError::invalid(
+                f,
+                "generations",
+                c.generations,
+                "between 1 and 1000000",
+            ));
+        }
+        if c.popsize < 2 || c.popsize > 100_000 {
+            return Err(RunError::invalid(
+                f,
+                "popsize",
+                c.popsize,
+                "between 2 and 100000",
+            ));
+        }
+        if !(c.sigma0.is_finite() && c.sigma0 > 0.0) {
+            return Err(RunError::invalid(
+                f,
+                "sigma0",
+                c.sigma0,
+                "a finite step size > 0",
+            ));
+        }
+        if !(c.eval_timeout_s.is_finite() && c.eval_timeout_s > 0.0) {
+            return Err(RunError::invalid(
+                f,
+                "eval_timeout_s",
+                c.eval_timeout_s,
+                "a finite time > 0 s",
+            ));
+        }
+        if let X0Config::Named(n) = &c.x0 {
+            if !["zero", "random", "human"].contains(&n.as_str()) {
+                return Err(RunError::invalid(
+                    f,
+                    "x0",
+                    n,
+                    "\"zero\", \"random\", \"human\" or a list of numbers",
+                ));
+            }
+        }
+        if let Err(e) = c.encoding.validate() {
+            return Err(RunError::invalid(f, "encoding", c.encoding.name(), e));
+        }
+        if let Some(obj) = &c.objective {
+            crate::problem::parse_objective(obj)
+                .map_err(|e| RunError::invalid(f, "objective", obj, e))?;
+        }
+        if let Some(t) = c.target {
+            if !t.is_finite() {
+                return Err(RunError::invalid(f, "target", t, "a finite number"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The label that groups this run's seeds in a report.
+    pub fn label(&self) -> String {
+        if let Some(l) = &self.config.label {
+            return l.clone();
+        }
+        let c = &self.config;
+        let alg = if c.algorithm == "ga" { "GA" } else { "CMA-ES" };
+        let restart = match c.restart {
+            RestartConfig::None => "",
+            RestartConfig::Ipop { .. } => " IPOP",
+            RestartConfig::Bipop { .. } => " BIPOP",
+            RestartConfig::Target { .. } => " + restart",
+        };
+        let enc = if c.encoding.name() == "components" {
+            String::new()
+        } else {
+            format!(", {}", c.encoding.name())
+        };
+        let target = match &c.objective {
+            Some(o) => format!(", {o}"),
+            None => String::new(),
+        };
+        format!("{alg}{restart} ({}{enc}{target})", c.preset)
+    }
+
+    /// The optimizer's configuration: σ0, λ and the budget applied; the driver counts generations
+    /// itself, so the solvers get no generation limit of their own (a resumed run may extend it).
+    pub fn solver_config(&self) -> SolverConfig {
+        let c = &self.config;
+        match c.algorithm.as_str() {
+            "ga" => {
+                let mut g = c.ga.clone();
+                g.population = c.popsize;
+                g.max_generations = None;
+                SolverConfig::Ga(g)
+            }
+            _ => {
+                let mut o = c.cmaes.clone();
+                o.popsize = Some(c.popsize);
+                o.sigma0 = c.sigma0;
+                o.max_generations = None;
+                SolverConfig::Cmaes(o)
+            }
+        }
+    }
+
+    /// The restart strategy with a `target` converted to the optimizer's minimised cost.
+    pub fn restart_config(&self, maximize: bool) -> RestartConfig {
+        match &self.config.restart {
+            RestartConfig::Target {
+                target,
+                by_generation,
+                max_restarts,
+            } if maximize => RestartConfig::Target {
+                target: -target,
+                by_generation: *by_generation,
+                max_restarts: *max_restarts,
+            },
+            other => other.clone(),
+        }
+    }
+
+    /// The whole experiment as TOML (`config.resolved.toml`).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(&self.config).expect("an experiment always serializes")
+    }
+}

@@ -1,0 +1,271 @@
+//! The run directory: its files, how a fresh one is laid out, and the best design's files.
+//!
+//! ```text
+//! config.resolved.toml   the experiment with every layer merged (what --resume reads)
+//! run.json               what the run is and how it stands (RunInfo)
+//! generations.csv        one row per generation
+//! evaluations.jsonl      one object per evaluation
+//! best.toml              the best design (a file `simulate --design` accepts)
+//! checkpoint.json        optimizer state and file lengths (atomic, every generation)
+//! field.csv              the field program over six cycles
+//! gait/human_trajectory.csv, gait/best_trajectory.csv
+//! ```
+
+use crate::checkpoint::BestRecord;
+use crate::error::RunError;
+use crate::executor::Executor;
+use crate::experiment::Experiment;
+use crate::problem::{Evaluation, Problem, RobotProblem};
+use magevo_report::files::{
+    atomic_write, write_design, write_field, write_run_info, write_trajectory, DesignFile,
+    FieldSeries, GenerationRow, RunInfo, Trajectory,
+};
+use magevo_scenario::{human_design, FieldProgram, Scenario, TrajectoryRow};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize};
+use std::time::Duration;
+
+/// The paths of a run directory's files.
+#[derive(Debug, Clone)]
+pub struct RunPaths {
+    /// The directory.
+    pub dir: PathBuf,
+    /// config.resolved.toml
+    pub config: PathBuf,
+    /// run.json
+    pub run_json: PathBuf,
+    /// generations.csv
+    pub generations: PathBuf,
+    /// evaluations.jsonl
+    pub evaluations: PathBuf,
+    /// best.toml
+    pub best: PathBuf,
+    /// checkpoint.json
+    pub checkpoint: PathBuf,
+    /// field.csv
+    pub field: PathBuf,
+    /// gait/human_trajectory.csv
+    pub human_gait: PathBuf,
+    /// gait/best_trajectory.csv
+    pub best_gait: PathBuf,
+}
+
+impl RunPaths {
+    /// The paths inside `dir`.
+    pub fn new(dir: &Path) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+            config: dir.join("config.resolved.toml"),
+            run_json: dir.join("run.json"),
+            generations: dir.join("generations.csv"),
+            evaluations: dir.join("evaluations.jsonl"),
+            best: dir.join("best.toml"),
+            checkpoint: dir.join("checkpoint.json"),
+            field: dir.join("field.csv"),
+            human_gait: dir.join("gait").join("human_trajectory.csv"),
+            best_gait: dir.join("gait").join("best_trajectory.csv"),
+        }
+    }
+}
+
+/// Length of a file in bytes (0 if it does not exist).
+pub fn file_len(path: &Path) -> Result<u64, RunError> {
+    match std::fs::metadata(path) {
+        Ok(m) => Ok(m.len()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(0),
+        Err(e) => Err(RunError::Io {
+            path: path.display().to_string(),
+            source: e,
+        }),
+    }
+}
+
+/// Cuts a file back to `len` bytes (the lines of an interrupted generation go).
+pub fn truncate_to(path: &Path, len: u64) -> Result<(), RunError> {
+    let current = file_len(path)?;
+    if current < len {
+        return Err(RunError::Resume {
+            dir: path.display().to_string(),
+            reason: format!(
+                "the file is shorter ({current} bytes) than the checkpoint recorded ({len} bytes)"
+            ),
+        });
+    }
+    if current > len {
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(RunError::io(path))?;
+        f.set_len(len).map_err(RunError::io(path))?;
+        f.sync_all().map_err(RunError::io(path))?;
+    }
+    Ok(())
+}
+
+/// A scenario trajectory as the report's file record.
+pub fn to_trajectory(dim: usize, rows: &[TrajectoryRow]) -> Trajectory {
+    Trajectory {
+        dim,
+        segments: rows.first().map(|r| r.segments_mm.len()).unwrap_or(0),
+        t_s: rows.iter().map(|r| r.t_s).collect(),
+        pos_mm: rows.iter().map(|r| r.segments_mm.clone()).collect(),
+    }
+}
+
+/// The field program sampled over six of its cycles (or the run's duration), for plots.
+pub fn field_series(scenario: &Scenario) -> FieldSeries {
+    let dt = scenario.dt();
+    let span = match &scenario.config.field {
+        FieldProgram::Thesis(p) | FieldProgram::ThesisCode(p) => 6.0 / p.frequency_hz,
+        FieldProgram::Rotating(r) if r.frequency_hz != 0.0 => 6.0 / r.frequency_hz.abs(),
+        _ => scenario.config.duration_s,
+    };
+    let rows = 3000u64;
+    let total_steps = (span / dt).ceil() as u64;
+    let every = (total_steps / rows).max(1);
+    let mut t_s = Vec::new();
+    let mut b_mt = Vec::new();
+    let mut step = 0;
+    while step <= total_steps {
+        t_s.push(step as f64 * dt);
+        b_mt.push(scenario.config.field.at_step(step, dt));
+        step += every;
+    }
+    FieldSeries { t_s, b_mt }
+}
+
+/// Lays out a fresh run directory: resolved config, headers, field, the human reference, run.json.
+pub fn initialise(
+    exp: &Experiment,
+    executor: &dyn Executor,
+    paths: &RunPaths,
+) -> Result<(), RunError> {
+    atomic_write(&paths.config, exp.to_toml().as_bytes()).map_err(RunError::io(&paths.config))?;
+    atomic_write(
+        &paths.generations,
+        format!("{}\n", GenerationRow::csv_header()).as_bytes(),
+    )
+    .map_err(RunError::io(&paths.generations))?;
+    atomic_write(&paths.evaluations, b"").map_err(RunError::io(&paths.evaluations))?;
+    let mut human_mm = None;
+    let mut human_magnetization = Vec::new();
+    let (dim, segments) = match &exp.scenario {
+        Some(s) => (s.config.dim, s.config.robot.segments),
+        None => (0, 0),
+    };
+    if let Some(scenario) = &exp.scenario {
+        write_field(&paths.field, &field_series(scenario))?;
+        // The human design is the reference line of every figure; it is defined for 9 segments.
+        if segments == human_design().len() {
+            human_magnetization = human_design();
+            let robot = RobotProblem {
+                scenario: scenario.clone(),
+                encoding: exp.config.encoding.clone(),
+                timeout: Duration::from_secs_f64(exp.config.eval_timeout_s),
+            };
+            let human = HumanReference(&robot);
+            let done = AtomicUsize::new(0);
+            let e = executor
+                .evaluate(&human, &[vec![]], &AtomicBool::new(false), &done)
+                .remove(0);
+            if !e.failed() {
+                human_mm = Some(e.fitness);
+            }
+            if let Some(t) = &e.trajectory {
+                std::fs::create_dir_all(paths.human_gait.parent().expect("has a parent"))
+                    .map_err(RunError::io(&paths.dir))?;
+                write_trajectory(&paths.human_gait, &to_trajectory(dim, t))?;
+            }
+        }
+    }
+    let c = &exp.config;
+    let mut extra = serde_json::Map::new();
+    extra.insert(
+        "source".into(),
+        serde_json::Value::String(exp.source.clone()),
+    );
+    if let Some(s) = &exp.scenario {
+        extra.insert(
+            "height_rule".into(),
+            serde_json::Value::String(s.config.fitness.height_rule.describe()),
+        );
+        extra.insert(
+            "field_program".into(),
+            serde_json::Value::String(s.config.field.name().into()),
+        );
+    }
+    if let Some(o) = &c.objective {
+        extra.insert("objective".into(), serde_json::Value::String(o.clone()));
+    }
+    let info = RunInfo {
+        label: exp.label(),
+        algorithm: c.algorithm.clone(),
+        preset: c.preset.clone(),
+        seed: c.seed,
+        encoding: c.encoding.name().into(),
+        dim,
+        segments,
+        popsize: c.popsize,
+        generations: c.generations,
+        human_mm,
+        human_magnetization,
+        status: "created".into(),
+        extra,
+    };
+    write_run_info(&paths.run_json, &info)?;
+    Ok(())
+}
+
+/// Evaluates the human design regardless of the candidate vector (it is not in every encoding).
+struct HumanReference<'a>(&'a RobotProblem);
+
+impl Problem for HumanReference<'_> {
+    fn dimension(&self) -> usize {
+        0
+    }
+    fn bounds(&self) -> Option<magevo_evolve::Bounds> {
+        None
+    }
+    fn maximize(&self) -> bool {
+        true
+    }
+    fn evaluate(&self, _x: &[f64], cancel: &AtomicBool) -> Evaluation {
+        self.0.simulate_design(&human_design(), cancel)
+    }
+}
+
+/// Rewrites best.toml and the best gait.
+pub fn write_best(
+    exp: &Experiment,
+    paths: &RunPaths,
+    best: &BestRecord,
+    e: &Evaluation,
+) -> Result<(), RunError> {
+    let magnetization = match &exp.scenario {
+        Some(s) => exp
+            .config
+            .encoding
+            .decode(&best.x, s.config.robot.segments)
+            .unwrap_or_default(),
+        None => Vec::new(),
+    };
+    let design = DesignFile {
+        fitness_mm: Some(best.fitness),
+        encoding: exp.config.encoding.name().into(),
+        vector: best.x.clone(),
+        magnetization,
+        source: Some(format!(
+            "{} generation {} index {}",
+            paths.dir.display(),
+            best.generation,
+            best.index
+        )),
+    };
+    write_design(&paths.best, &design)?;
+    if let (Some(t), Some(s)) = (&e.trajectory, &exp.scenario) {
+        std::fs::create_dir_all(paths.best_gait.parent().expect("has a parent"))
+            .map_err(RunError::io(&paths.dir))?;
+        write_trajectory(&paths.best_gait, &to_trajectory(s.config.dim, t))?;
+    }
+    Ok(())
+}

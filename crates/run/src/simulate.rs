@@ -1,0 +1,278 @@
+//! The `simulate` job: one robot, and the files people look at.
+
+use crate::error::RunError;
+use crate::rundir::{field_series, to_trajectory};
+use magevo_mpm::CflReport;
+use magevo_report::anim::{AnimFrame, AnimOptions, AnimWriter};
+use magevo_report::files::{atomic_write, write_field, write_trajectory};
+use magevo_report::vtk::{PointArray, VtkSeries};
+use magevo_scenario::{Frame, Observer, Outcome, RunLimits, Scenario};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+/// What to write besides summary.json and trajectory.csv.
+#[derive(Debug, Clone, Default)]
+pub struct SimulateOptions {
+    /// The output directory.
+    pub out: PathBuf,
+    /// Write animation.gif (and animation.mp4 when ffmpeg is on PATH) with a frame every this many
+    /// steps.
+    pub animation_every: Option<u64>,
+    /// Write VTK particle files every this many steps, with particles.pvd.
+    pub vtk_every: Option<u64>,
+    /// Write field.csv and the field plot (field.png/.svg).
+    pub field_plot: bool,
+    /// A label of the design, written into summary.json.
+    pub design_label: String,
+}
+
+/// What a simulate job produced.
+#[derive(Debug, Clone)]
+pub struct SimulateReport {
+    /// The run's outcome.
+    pub outcome: Outcome,
+    /// Every file written.
+    pub files: Vec<PathBuf>,
+    /// Things the user should know (an output that could not be made, say).
+    pub notes: Vec<String>,
+}
+
+struct Outputs<'a> {
+    every: Option<u64>,
+    anim_every: Option<u64>,
+    vtk_every: Option<u64>,
+    anim: Option<AnimWriter>,
+    vtk: Option<VtkSeries>,
+    notes: Vec<String>,
+    progress: &'a mut dyn FnMut(u64, u64),
+    on_start: &'a mut dyn FnMut(&CflReport, usize, u64),
+}
+
+impl Observer for Outputs<'_> {
+    fn frame_every(&self) -> Option<u64> {
+        self.every
+    }
+    fn on_start(&mut self, cfl: &CflReport, particles: usize, steps: u64) {
+        (self.on_start)(cfl, particles, steps);
+    }
+    fn on_progress(&mut self, step: u64, total: u64) {
+        (self.progress)(step, total);
+    }
+    fn on_frame(&mut self, f: &Frame) {
+        if let (Some(e), Some(w)) = (self.anim_every, self.anim.as_mut()) {
+            if f.step % e == 0 {
+                let frame = AnimFrame {
+                    t_s: f.t_s,
+                    particles_mm: f.positions_mm.iter().map(|p| [p[1], p[2]]).collect(),
+                    particle_segment: f.segment.iter().map(|&s| s as u16).collect(),
+                    segment_magnetization: f.segment_magnetization.clone(),
+                    segment_centre_mm: f.segments_mm.iter().map(|p| [p[1], p[2]]).collect(),
+                    field_mt: [f.field_mt[1], f.field_mt[2]],
+                };
+                if let Err(err) = w.push(&frame) {
+                    self.notes.push(format!("animation stopped: {err}"));
+                    self.anim = None;
+                }
+            }
+        }
+        if let (Some(e), Some(v)) = (self.vtk_every, self.vtk.as_mut()) {
+            if f.step % e == 0 {
+                let segment: Vec<i32> = f.segment.iter().map(|&s| s as i32).collect();
+                let arrays = [
+                    PointArray::Vector {
+                        name: "velocity_mm_s",
+                        values: &f.velocity_mm_s,
+                    },
+                    PointArray::Scalar {
+                        name: "J",
+                        values: &f.j,
+                    },
+                    PointArray::Vector {
+                        name: "magnetization_dir",
+                        values: &f.magnetization_dir,
+                    },
+                    PointArray::Int {
+                        name: "segment",
+                        values: &segment,
+                    },
+                ];
+                if let Err(err) = v.write_frame(f.t_s, &f.positions_mm, &arrays) {
+                    self.notes.push(format!("VTK output stopped: {err}"));
+                    self.vtk = None;
+                }
+            }
+        }
+    }
+}
+
+/// Runs one robot and writes summary.json, trajectory.csv and the requested extras into `opts.out`.
+pub fn simulate(
+    scenario: &Scenario,
+    magnetization: &[[f64; 2]],
+    opts: &SimulateOptions,
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(u64, u64),
+    on_start: &mut dyn FnMut(&CflReport, usize, u64),
+) -> Result<SimulateReport, RunError> {
+    let out = &opts.out;
+    std::fs::create_dir_all(out).map_err(RunError::io(out))?;
+    let mut files = Vec::new();
+    let mut notes = Vec::new();
+    let anim = match opts.animation_every {
+        Some(_) => match AnimWriter::new(&out.join("animation.gif"), &AnimOptions::default()) {
+            Ok(w) => Some(w),
+            Err(e) => {
+                notes.push(format!("no animation: {e}"));
+                None
+            }
+        },
+        None => None,
+    };
+    let vtk = match opts.vtk_every {
+        Some(_) => {
+            Some(VtkSeries::create(&out.join("vtk"), "particles").map_err(RunError::io(out))?)
+        }
+        None => None,
+    };
+    let every = match (opts.animation_every, opts.vtk_every) {
+        (Some(a), Some(v)) => Some(gcd(a, v)),
+        (a, v) => a.or(v),
+    };
+    let mut outputs = Outputs {
+        every,
+        anim_every: opts.animation_every,
+        vtk_every: opts.vtk_every,
+        anim,
+        vtk,
+        notes: Vec::new(),
+        progress,
+        on_start,
+    };
+    let limits = RunLimits {
+        wall_timeout: None,
+        cancel: Some(cancel),
+    };
+    let outcome = scenario.simulate(magnetization, limits, &mut outputs)?;
+    notes.append(&mut outputs.notes);
+    if let Some(w) = outputs.anim.take() {
+        match w.finish() {
+            Ok(o) => {
+                files.push(o.gif);
+                files.extend(o.mp4);
+                notes.extend(o.mp4_note);
+            }
+            Err(e) => notes.push(format!("animation failed: {e}")),
+        }
+    }
+    if let Some(v) = outputs.vtk.take() {
+        files.push(v.finish().map_err(RunError::io(out))?);
+    }
+    let traj_path = out.join("trajectory.csv");
+    write_trajectory(
+        &traj_path,
+        &to_trajectory(scenario.config.dim, &outcome.trajectory),
+    )?;
+    files.push(traj_path);
+    if opts.field_plot {
+        let series = field_series(scenario);
+        let p = out.join("field.csv");
+        write_field(&p, &series)?;
+        files.push(p);
+        match magevo_report::plot::field_components(&series, &out.join("field")) {
+            Ok(pf) => {
+                files.push(pf.png);
+                files.push(pf.svg);
+            }
+            Err(e) => notes.push(format!("no field plot: {e}")),
+        }
+    }
+    let summary = summary_json(scenario, magnetization, &outcome, &opts.design_label);
+    let p = out.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary).expect("summary serializes") + "\n";
+    atomic_write(&p, text.as_bytes()).map_err(RunError::io(&p))?;
+    files.push(p);
+    Ok(SimulateReport {
+        outcome,
+        files,
+        notes,
+    })
+}
+
+/// The summary of a run as JSON (the SPEC §9 keys first).
+pub fn summary_json(
+    scenario: &Scenario,
+    magnetization: &[[f64; 2]],
+    o: &Outcome,
+    design: &str,
+) -> serde_json::Value {
+    serde_json::json!({
+        "fitness_mm": o.fitness_mm,
+        "distance_mm": o.distance_mm,
+        "terminated_early": o.terminated_early,
+        "termination_reason": o.termination.name(),
+        "termination": o.termination,
+        "sim_time_s": o.sim_time_s,
+        "steps": o.steps,
+        "particles": o.particles,
+        "wall_s": o.wall_s,
+        "particle_steps_per_s": o.particle_steps_per_s,
+        "dim": o.dim,
+        "dt_s": o.dt_s,
+        "cfl": o.cfl,
+        "height_rule": o.height_rule,
+        "field_program": scenario.config.field.name(),
+        "sampling": scenario.config.sampling.kind,
+        "sampling_seed": scenario.config.sampling.seed,
+        "scenario": scenario.config.name,
+        "scenario_source": scenario.source,
+        "design": design,
+        "magnetization": magnetization,
+    })
+}
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 {
+        a.max(1)
+    } else {
+        gcd(b, a % b)
+    }
+}
+
+/// Reads a `--design` argument: "human", a design file, or comma-separated values
+/// (2 per segment: y1,z1,y2,z2,...).
+pub fn parse_design(arg: &str, segments: usize) -> Result<(Vec<[f64; 2]>, String), RunError> {
+    if arg == "human" {
+        return Ok((magevo_scenario::human_design(), "human".into()));
+    }
+    let path = Path::new(arg);
+    if path.is_file() {
+        let d = magevo_report::files::read_design(path)?;
+        if d.magnetization.len() != segments {
+            return Err(RunError::invalid(
+                arg,
+                "magnetization",
+                format!("{} segments", d.magnetization.len()),
+                format!("{segments} segments, as the scenario's robot"),
+            ));
+        }
+        return Ok((d.magnetization, arg.to_string()));
+    }
+    let values: Result<Vec<f64>, _> = arg.split(',').map(|v| v.trim().parse::<f64>()).collect();
+    match values {
+        Ok(v) if v.len() == 2 * segments && v.iter().all(|x| x.is_finite()) => {
+            Ok((v.chunks(2).map(|c| [c[0], c[1]]).collect(), "vector".into()))
+        }
+        Ok(v) => Err(RunError::invalid(
+            "--design",
+            "design",
+            format!("{} values", v.len()),
+            format!("{} finite values (y, z per segment)", 2 * segments),
+        )),
+        Err(_) => Err(RunError::invalid(
+            "--design",
+            "design",
+            arg,
+            "\"human\", an existing design file, or comma-separated numbers",
+        )),
+    }
+}
