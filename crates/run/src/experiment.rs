@@ -245,8 +245,13 @@ impl Experiment {
     /// Reads a run directory's `config.resolved.toml`.
     pub fn load_resolved(path: &Path) -> Result<Self, RunError> {
         let text = std::fs::read_to_string(path).map_err(RunError::io(path))?;
-        let table = parse_table(&text, &path.display().to_string())?;
-        Self::from_table(table, &path.display().to_string(), None, false)
+        Self::parse_resolved(&text, &path.display().to_string())
+    }
+
+    /// Parses the text of a `config.resolved.toml` (what a remote worker receives).
+    pub fn parse_resolved(text: &str, source: &str) -> Result<Self, RunError> {
+        let table = parse_table(text, source)?;
+        Self::from_table(table, source, None, false)
     }
 
     /// Builds the experiment from its merged table. `layer_scenario` lays the preset's scenario

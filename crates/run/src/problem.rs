@@ -9,8 +9,8 @@ use magevo_scenario::{Encoding, NoObserver, RunLimits, Scenario, TrajectoryRow};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-/// The result of evaluating one candidate.
-#[derive(Debug, Clone, PartialEq)]
+/// The result of evaluating one candidate. Serializable, so remote workers can send it back.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Evaluation {
     /// Fitness in the problem's own units and sense (mm walked, higher is better, for a robot;
     /// f, lower is better, for a test function). Failures carry their penalty value.
