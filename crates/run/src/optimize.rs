@@ -119,7 +119,8 @@ pub fn problem_of(exp: &Experiment) -> Result<Box<dyn Problem>, RunError> {
     }))
 }
 
-fn initial_point(exp: &Experiment, problem: &dyn Problem) -> Result<X0, RunError> {
+/// The first mean (CMA-ES) or the centre of the initial population, as the experiment asks for it.
+pub fn initial_point(exp: &Experiment, problem: &dyn Problem) -> Result<X0, RunError> {
     let n = problem.dimension();
     let f = &exp.source;
     Ok(match &exp.config.x0 {
