@@ -179,8 +179,9 @@ pub fn walker_material() -> Material {
 }
 
 /// A small version of the walker in 2D: a strip of 3 segments (1.2 mm × 0.2 mm) with remanence
-/// turning by 90° per segment, just above the floor, under gravity, damping γ = 180 s⁻¹ and the
-/// stick floor, at dx = 0.1 mm and the thesis's dt = 7e-7 s. Particles are jittered inside their
+/// turning by 90° per segment, resting on the floor (its bottom 0.12 mm up, inside the stick
+/// layers), under gravity, damping γ = 180 s⁻¹ and the stick floor, at dx = 0.1 mm and the
+/// thesis's dt = 7e-7 s. Particles are jittered inside their
 /// lattice cells with a fixed seed, so nothing is symmetric by accident.
 pub fn small_strip_2d(seed: u64) -> (SimParams, Vec<Material>, ParticleSet<2>) {
     let dx = 1e-4;
@@ -201,7 +202,7 @@ pub fn small_strip_2d(seed: u64) -> (SimParams, Vec<Material>, ParticleSet<2>) {
         push_block(
             &mut ps,
             &BlockSpec::<2> {
-                lo: [2e-3 + s as f64 * 0.4e-3, 0.25e-3],
+                lo: [2e-3 + s as f64 * 0.4e-3, 0.12e-3],
                 size: [0.4e-3, 0.2e-3],
                 spacing: 0.5 * dx,
                 density: 1860.0,
