@@ -3,7 +3,7 @@
 # then the Python package and Ray cluster tests. MAGEVO_SKIP_PYTHON=1 skips the latter.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo test --workspace --release
+cargo test --release   # the default members: every crate but the Python extension
 if [ "${MAGEVO_SKIP_PYTHON:-0}" != "1" ] && [ -x scripts/test-python.sh ]; then
   scripts/test-python.sh
 fi
