@@ -60,7 +60,7 @@ impl Observer for Outputs<'_> {
     }
     fn on_frame(&mut self, f: &Frame) {
         if let (Some(e), Some(w)) = (self.anim_every, self.anim.as_mut()) {
-            if f.step % e == 0 {
+            if f.step.is_multiple_of(e) {
                 let frame = AnimFrame {
                     t_s: f.t_s,
                     particles_mm: f.positions_mm.iter().map(|p| [p[1], p[2]]).collect(),
@@ -76,7 +76,7 @@ impl Observer for Outputs<'_> {
             }
         }
         if let (Some(e), Some(v)) = (self.vtk_every, self.vtk.as_mut()) {
-            if f.step % e == 0 {
+            if f.step.is_multiple_of(e) {
                 let segment: Vec<i32> = f.segment.iter().map(|&s| s as i32).collect();
                 let arrays = [
                     PointArray::Vector {

@@ -14,8 +14,10 @@ use serde::{Deserialize, Serialize};
 /// An encoding of the design space.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "encoding", rename_all = "kebab-case", deny_unknown_fields)]
+#[derive(Default)]
 pub enum Encoding {
     /// (y, z) per segment, each in [−1, 1].
+    #[default]
     Components,
     /// One angle per segment at a uniform magnitude.
     Direction {
@@ -32,12 +34,6 @@ pub enum Encoding {
 
 fn one() -> f64 {
     1.0
-}
-
-impl Default for Encoding {
-    fn default() -> Self {
-        Encoding::Components
-    }
 }
 
 impl Encoding {
@@ -68,8 +64,8 @@ impl Encoding {
                 let pi = std::f64::consts::PI;
                 let mut lo = vec![-2.0 * pi; segments];
                 let mut hi = vec![2.0 * pi; segments];
-                lo.extend(std::iter::repeat(0.0).take(segments));
-                hi.extend(std::iter::repeat(1.0).take(segments));
+                lo.extend(std::iter::repeat_n(0.0, segments));
+                hi.extend(std::iter::repeat_n(1.0, segments));
                 Some((lo, hi))
             }
         }

@@ -12,6 +12,9 @@
 //! - [`simulate`]: one run: stepping, recording, the backward and height rules, [`Outcome`].
 //! - [`overrides`]: presets under files under `--set key=value`.
 
+// `!(a > b)` is deliberate throughout: it is true for NaN, which must be refused too.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod config;
 pub mod design;
 pub mod error;
@@ -366,14 +369,14 @@ impl Scenario {
         }
         match fit.height_rule {
             HeightRule::CentralRelative { max_rise_mm }
-            | HeightRule::AllRelative { max_rise_mm } => {
-                if !max_rise_mm.is_finite() {
-                    return bad(
-                        "fitness.height_rule.max_rise_mm",
-                        max_rise_mm.to_string(),
-                        "a finite height in mm",
-                    );
-                }
+            | HeightRule::AllRelative { max_rise_mm }
+                if !max_rise_mm.is_finite() =>
+            {
+                return bad(
+                    "fitness.height_rule.max_rise_mm",
+                    max_rise_mm.to_string(),
+                    "a finite height in mm",
+                );
             }
             HeightRule::AllAbsolute { max_z_mm } if !max_z_mm.is_finite() => {
                 return bad(

@@ -342,9 +342,9 @@ impl Scenario {
                 break;
             }
             step += 1;
-            let at_check = step % check_every == 0;
-            let at_record = step % record_every == 0 || step == total;
-            let at_frame = frame_every.is_some_and(|f| step % f == 0);
+            let at_check = step.is_multiple_of(check_every);
+            let at_record = step.is_multiple_of(record_every) || step == total;
+            let at_frame = frame_every.is_some_and(|f| step.is_multiple_of(f));
             if at_check || at_record || at_frame {
                 last = means.compute(&sim, axes);
             }
@@ -364,7 +364,7 @@ impl Scenario {
                     break;
                 }
             }
-            if step % 512 == 0 {
+            if step.is_multiple_of(512) {
                 if let Some(limit) = limits.wall_timeout {
                     if start.elapsed() > limit {
                         termination = Termination::Timeout {
