@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The design study of issue 5 (SPEC §6), in the order the issue gives, every run resumable:
+# a run with a checkpoint continues (--resume), a finished run is skipped, a new one starts.
+# Usage: scripts/study.sh [MAX_WALL_S] [FILTER]
+#   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
+#   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
+# Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+max_wall=${1:-0}
+filter=${2:-}
+bin=${MAGEVO_BIN:-target/release/magevo}
+[ -x "$bin" ] || cargo build --release -p magevo
+start=$(date +%s)
+restart=(--set restart.strategy=target --set restart.target=0.5 --set restart.by_generation=20)
+runs=()
+for s in 1 2 3 4 5; do runs+=("cmaes-thesis/seed$s|--preset thesis --seed $s"); done
+for s in 1 2 3 4 5; do runs+=("ga-thesis/seed$s|--preset thesis --algorithm ga --seed $s"); done
+for s in 1 2 3 4 5; do runs+=("cmaes-restart-thesis/seed$s|--preset thesis --seed $s ${restart[*]}"); done
+for s in 1 2 3 4 5; do runs+=("cmaes-thesis-code/seed$s|--preset thesis-code --seed $s"); done
+for s in 1 2 3 4 5; do runs+=("ga-thesis-code/seed$s|--preset thesis-code --algorithm ga --seed $s"); done
+for s in 1 2 3 4 5; do runs+=("cmaes-restart-thesis-code/seed$s|--preset thesis-code --seed $s ${restart[*]}"); done
+runs+=("cmaes-no-height/seed1|--preset thesis --seed 1 --set scenario.fitness.height_rule.rule=none")
+for s in 1 2 3; do runs+=("cmaes-direction/seed$s|--preset thesis --seed $s --set encoding.encoding=direction"); done
+for s in 1 2 3; do runs+=("cmaes-levels/seed$s|examples/experiment-levels.toml --seed $s"); done
+for entry in "${runs[@]}"; do
+  dir="results/${entry%%|*}"
+  args="${entry#*|}"
+  [[ -n "$filter" && "$dir" != *"$filter"* ]] && continue
+  if [ -f "$dir/run.json" ] && grep -q '"status": "finished"' "$dir/run.json"; then continue; fi
+  wall=()
+  if [ "$max_wall" != 0 ]; then
+    left=$(( max_wall - ($(date +%s) - start) ))
+    [ "$left" -le 0 ] && { echo "wall limit reached"; exit 0; }
+    wall=(--max-wall "$left")
+  fi
+  if [ -f "$dir/checkpoint.json" ]; then
+    echo "resume $dir"
+    "$bin" optimize --out "$dir" --resume -q "${wall[@]}" || true
+  else
+    echo "start  $dir: magevo optimize $args --out $dir"
+    mkdir -p "$(dirname "$dir")"
+    # shellcheck disable=SC2086
+    "$bin" optimize $args --out "$dir" -q "${wall[@]}" || true
+  fi
+done
