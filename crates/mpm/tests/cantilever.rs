@@ -1,0 +1,476 @@
+//! Hard-magnetic cantilever against the elastica of SPEC §8 (Wang, Kim & Zhao, JMPS 2020).
+//!
+//! A beam clamped at s = 0 with axial remanence B_r in a uniform field B at angle φ = 90° to its
+//! axis bends to the solution of E I θ'' + (A B_r B/μ0) sin(φ − θ) = 0, θ(0) = 0, θ'(L) = 0. In
+//! dimensionless form, with u = s/L and λ = A B_r B L²/(μ0 E I), θ'' = −λ sin(φ − θ): exactly the
+//! elastica of a cantilever under a dead tip load, which the test solver is also checked against.
+//! In 2D plane strain, E I per unit depth is E h³/(12 (1 − ν²)).
+//!
+//! The MPM model: a beam h = 1 mm thick and L = 10 h long, 2×2 particles per cell, clamped by
+//! holding every grid node with y ≤ y0 (the root) at zero velocity, no gravity, grid damping at
+//! twice the first bending frequency, the field ramped smoothly over half a period, run until the
+//! tip angle settles. The tip angle is measured as the direction of the chord between the
+//! centroids of the particles in the last two half-thickness bands of the beam (reference
+//! coordinates s ∈ [L − h, L − h/2] and [L − h/2, L]); the same chord is computed from the
+//! reference solution, so both sides measure the same thing. θ(L) itself is printed too.
+//!
+//! Run with `cargo test -p magevo-mpm --release --test cantilever -- --nocapture` to see the table.
+
+mod common;
+use magevo_mpm::*;
+use std::f64::consts::FRAC_PI_2;
+
+/// The dimensionless elastica θ'' = −λ sin(φ − θ) on u ∈ [0, 1], solved by shooting on θ'(0).
+struct Elastica {
+    /// θ at the N + 1 nodes u_k = k/N.
+    theta: Vec<f64>,
+}
+
+impl Elastica {
+    /// RK4 from θ(0) = 0, θ'(0) = κ0; returns θ at every node and θ'(1).
+    fn integrate(lambda: f64, phi: f64, kappa0: f64, n: usize) -> (Vec<f64>, f64) {
+        let h = 1.0 / n as f64;
+        let rhs = |th: f64| -lambda * (phi - th).sin();
+        let (mut th, mut k) = (0.0f64, kappa0);
+        let mut out = Vec::with_capacity(n + 1);
+        out.push(th);
+        for _ in 0..n {
+            let (a1, b1) = (k, rhs(th));
+            let (a2, b2) = (k + 0.5 * h * b1, rhs(th + 0.5 * h * a1));
+            let (a3, b3) = (k + 0.5 * h * b2, rhs(th + 0.5 * h * a2));
+            let (a4, b4) = (k + h * b3, rhs(th + h * a3));
+            th += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+            k += h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
+            out.push(th);
+        }
+        (out, k)
+    }
+
+    /// Solves θ'(1) = 0 by bisection on κ0 ∈ [0, λ] (θ'(1) < 0 at κ0 = 0 and ≥ 0 at κ0 = λ for
+    /// 0 < φ ≤ π/2), then polishes with the secant method.
+    fn solve(lambda: f64, phi: f64) -> Self {
+        let n = 4000;
+        let f = |k0: f64| Self::integrate(lambda, phi, k0, n).1;
+        let (mut lo, mut hi) = (0.0, lambda);
+        assert!(f(lo) < 0.0 && f(hi) >= 0.0, "shooting bracket fails");
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let (mut k0, mut k1) = (lo, hi);
+        let (mut f0, mut f1) = (f(k0), f(k1));
+        for _ in 0..20 {
+            if f1 == f0 || f1.abs() < 1e-14 {
+                break;
+            }
+            let k2 = k1 - f1 * (k1 - k0) / (f1 - f0);
+            (k0, f0) = (k1, f1);
+            k1 = k2;
+            f1 = f(k1);
+        }
+        let (theta, end_slope) = Self::integrate(lambda, phi, k1, n);
+        assert!(
+            end_slope.abs() < 1e-9,
+            "shooting did not converge: θ'(1) = {end_slope}"
+        );
+        Elastica { theta }
+    }
+
+    fn tip_angle(&self) -> f64 {
+        *self.theta.last().unwrap()
+    }
+
+    /// Centre-line position r(u) = ∫ (cos θ, sin θ) du at every node (units of L), trapezoid rule.
+    fn centreline(&self) -> Vec<[f64; 2]> {
+        let n = self.theta.len() - 1;
+        let h = 1.0 / n as f64;
+        let mut r = vec![[0.0, 0.0]];
+        for k in 0..n {
+            let (a, b) = (self.theta[k], self.theta[k + 1]);
+            let last = r[k];
+            r.push([
+                last[0] + 0.5 * h * (a.cos() + b.cos()),
+                last[1] + 0.5 * h * (a.sin() + b.sin()),
+            ]);
+        }
+        r
+    }
+
+    /// Mean centre-line position over u ∈ [a, b] (units of L).
+    fn band_centroid(&self, a: f64, b: f64) -> [f64; 2] {
+        let r = self.centreline();
+        let n = r.len() - 1;
+        let (ia, ib) = (
+            (a * n as f64).round() as usize,
+            (b * n as f64).round() as usize,
+        );
+        let mut s = [0.0, 0.0];
+        for k in ia..ib {
+            s[0] += 0.5 * (r[k][0] + r[k + 1][0]);
+            s[1] += 0.5 * (r[k][1] + r[k + 1][1]);
+        }
+        [s[0] / (ib - ia) as f64, s[1] / (ib - ia) as f64]
+    }
+
+    /// Direction of the chord between the centroids of bands [a, b] and [b, c], rad.
+    fn chord_angle(&self, a: f64, b: f64, c: f64) -> f64 {
+        let p = self.band_centroid(a, b);
+        let q = self.band_centroid(b, c);
+        (q[1] - p[1]).atan2(q[0] - p[0])
+    }
+}
+
+#[test]
+fn elastica_solver_matches_known_solutions() {
+    // Small load: linear theory, θ(1) = λ/2.
+    let e = Elastica::solve(1e-3, FRAC_PI_2);
+    assert!((e.tip_angle() / 5e-4 - 1.0).abs() < 1e-3);
+    // Bisshopp & Drucker (1945), tip load with F L²/(E I) = 1: tip deflection 0.3017 L and
+    // horizontal tip position 0.9435 L.
+    let e = Elastica::solve(1.0, FRAC_PI_2);
+    let tip = *e.centreline().last().unwrap();
+    println!(
+        "elastica λ = 1: tip at ({:.5}, {:.5}) L, θ(L) = {:.5} rad",
+        tip[0],
+        tip[1],
+        e.tip_angle()
+    );
+    assert!((tip[1] - 0.3017).abs() < 5e-4, "tip deflection {}", tip[1]);
+    assert!((tip[0] - 0.9435).abs() < 5e-4, "horizontal tip {}", tip[0]);
+}
+
+// ---- The MPM model -------------------------------------------------------------------------
+
+const H: f64 = 1e-3;
+const L_OVER_H: f64 = 10.0;
+const YOUNG: f64 = 1.0e6;
+const NU: f64 = 0.3;
+const RHO: f64 = 1000.0;
+const BR: f64 = 0.1;
+const Y0: f64 = 3e-3;
+const Z0: f64 = 3e-3;
+
+/// The run has settled when the tip angle changes by less than this over 0.1 T1 (rad), i.e. a rate
+/// below 1e-3 rad per period.
+const SETTLE_TOL: f64 = 1e-4;
+
+#[derive(Clone)]
+struct Outcome {
+    angle: f64,
+    steps: u64,
+    settled: bool,
+    particles: usize,
+}
+
+fn plane_strain_modulus() -> f64 {
+    YOUNG / (1.0 - NU * NU)
+}
+
+/// Field magnitude that gives the dimensionless load λ = 12 B_r B L²/(μ0 E' h²).
+fn field_for(lambda: f64) -> f64 {
+    lambda * MU0 * plane_strain_modulus() / (12.0 * BR * L_OVER_H * L_OVER_H)
+}
+
+fn run_mpm(lambda: f64, cells_across: usize, gravity: f64, periods: f64) -> Outcome {
+    let l = L_OVER_H * H;
+    let dx = H / cells_across as f64;
+    let g = YOUNG / (2.0 * (1.0 + NU));
+    let k = YOUNG / (3.0 * (1.0 - 2.0 * NU));
+    let material = Material::NeoHookean(NeoHookean::new(g, k));
+    let c = ((k + 4.0 * g / 3.0) / RHO).sqrt();
+    let dt = 0.4 * dx / c;
+    // First bending mode of the clamped beam (plane strain), and critical damping for it.
+    let omega1 =
+        1.875f64.powi(2) * (plane_strain_modulus() * H * H / (12.0 * RHO * l.powi(4))).sqrt();
+    let period = 2.0 * std::f64::consts::PI / omega1;
+    let extent = Y0 + l + 3e-3;
+    let nodes = (extent / dx).ceil() as usize + 1;
+    let params = SimParams {
+        dx,
+        domain_nodes: vec![nodes, nodes],
+        dt,
+        gravity: vec![0.0, -gravity],
+        damping: 2.0 * omega1,
+        boundary: Boundary::default(),
+        fixed_regions: vec![FixedRegion {
+            min: vec![-1.0, -1.0],
+            max: vec![Y0 + 0.25 * dx, 1.0],
+        }],
+        max_cfl: 0.5,
+    };
+    let mut ps = ParticleSet::<2>::new();
+    common::push_block(
+        &mut ps,
+        &common::BlockSpec::<2> {
+            lo: [Y0, Z0],
+            size: [l, H],
+            spacing: 0.5 * dx,
+            density: RHO as Real,
+            remanence: [BR as Real, 0.0],
+            material: 0,
+            group: 0,
+        },
+    );
+    let back: f64 = std::env::var("BACK").map_or(0.0, |s| s.parse().unwrap());
+    if back > 0.0 {
+        common::push_block(
+            &mut ps,
+            &common::BlockSpec::<2> {
+                lo: [Y0 - back * dx, Z0],
+                size: [back * dx, H],
+                spacing: 0.5 * dx,
+                density: RHO as Real,
+                remanence: [0.0, 0.0],
+                material: 0,
+                group: 1,
+            },
+        );
+    }
+    let n = ps.len();
+    // The two tip bands, by reference axial coordinate.
+    let x0 = ps.x.clone();
+    let band = |p: usize, a: f64, b: f64| {
+        let s = x0[p][0] - Y0;
+        s >= a * l && s < b * l
+    };
+    let hb = H / l;
+    let band1: Vec<usize> = (0..n)
+        .filter(|&p| band(p, 1.0 - hb, 1.0 - 0.5 * hb))
+        .collect();
+    let band2: Vec<usize> = (0..n)
+        .filter(|&p| band(p, 1.0 - 0.5 * hb, 1.0 + 1e-9))
+        .collect();
+    let band_root: Vec<usize> = (0..n).filter(|&p| band(p, 0.0, 0.5 * hb)).collect();
+    let mut sim = Simulation::new(params, vec![material], ps).unwrap();
+    let b_max = field_for(lambda);
+    let ramp = 0.5 * period;
+    let check_every = ((0.1 * period) / dt).ceil() as u64;
+    let max_steps = (periods * period / dt).ceil() as u64;
+    let angle = |sim: &Simulation<2>| {
+        let centroid = |set: &[usize]| {
+            let mut s = [0.0f64; 2];
+            for &p in set {
+                s[0] += sim.particles().x[p][0];
+                s[1] += sim.particles().x[p][1];
+            }
+            [s[0] / set.len() as f64, s[1] / set.len() as f64]
+        };
+        let (p, q) = (centroid(&band1), centroid(&band2));
+        (q[1] - p[1]).atan2(q[0] - p[0])
+    };
+    let mut last = f64::NAN;
+    let mut settled = false;
+    while sim.steps() < max_steps {
+        let t = sim.time();
+        let s = (t / ramp).min(1.0);
+        let b = b_max * s * s * (3.0 - 2.0 * s);
+        sim.step(&Vector::<2>::new(0.0, b as Real)).unwrap();
+        if sim.steps() % check_every == 0 {
+            let a = angle(&sim);
+            if std::env::var("TRACE").is_ok() {
+                let tip = sim
+                    .particles()
+                    .mean_position(|p| band2.contains(&p))
+                    .unwrap();
+                let root = sim
+                    .particles()
+                    .mean_position(|p| band_root.contains(&p))
+                    .unwrap();
+                println!(
+                    "t/T1 {:.3} angle {:.4} deg tip ({:.5e}, {:.5e}) root-band ({:.6e}, {:.6e})",
+                    t / period,
+                    a.to_degrees(),
+                    tip[0],
+                    tip[1],
+                    root[0],
+                    root[1]
+                );
+            }
+            if periods < 8.0 && t > ramp + 0.5 * period && (a - last).abs() < SETTLE_TOL {
+                settled = true;
+                break;
+            }
+            last = a;
+        }
+    }
+    if std::env::var("PROFILE").is_ok() {
+        let nb = (2.0 * L_OVER_H) as usize;
+        let mut cents = vec![];
+        for k in 0..nb {
+            if gravity > 0.0 {
+                let g = gravity;
+                let q = RHO * g * H;
+                let ei = plane_strain_modulus() * H.powi(3) / 12.0;
+                let sm = (k as f64 + 1.0) * 0.5 * hb * l;
+                let th = -q / (6.0 * ei) * (l.powi(3) - (l - sm).powi(3));
+                if k + 1 < nb {
+                    print!("lin θ({:.3}) = {:.4} ", sm / l, th.to_degrees());
+                }
+            }
+            let set: Vec<usize> = (0..n)
+                .filter(|&p| band(p, k as f64 * 0.5 * hb, (k as f64 + 1.0) * 0.5 * hb))
+                .collect();
+            cents.push(sim.particles().mean_position(|p| set.contains(&p)).unwrap());
+        }
+        let e = Elastica::solve(lambda, FRAC_PI_2);
+        for k in 0..nb - 1 {
+            let d = cents[k + 1] - cents[k];
+            let a = d[1].atan2(d[0]);
+            let r = e.chord_angle(
+                k as f64 * 0.5 * hb,
+                (k as f64 + 1.0) * 0.5 * hb,
+                (k as f64 + 2.0) * 0.5 * hb,
+            );
+            println!(
+                "s/L {:.3}: mpm {:.4} ref {:.4} ratio {:.4}",
+                (k as f64 + 1.0) * 0.5 * hb,
+                a.to_degrees(),
+                r.to_degrees(),
+                a / r
+            );
+        }
+    }
+    Outcome {
+        angle: angle(&sim),
+        steps: sim.steps(),
+        settled,
+        particles: n,
+    }
+}
+
+/// A gravity-loaded cantilever (no field) must stay where it settled. In f32 it creeps downward
+/// without bound, about 1% of its deflection per bending period: see docs/validation.md.
+#[test]
+#[cfg_attr(
+    not(feature = "f64"),
+    ignore = "engine bug: in f32 a statically loaded body creeps without bound (docs/validation.md)"
+)]
+fn loaded_cantilever_does_not_creep() {
+    // q L³/(6 E' I) ≈ 0.05 rad: small deflection.
+    let settled = run_mpm(0.0, 4, 27.0, 2.5);
+    let later = run_mpm(0.0, 4, 27.0, 8.5);
+    let creep = (later.angle - settled.angle) / settled.angle;
+    println!(
+        "creep: tip angle {:.4}° after 2.5 periods, {:.4}° after 8.5 (change {:+.2}%, tol 1%)",
+        settled.angle.to_degrees(),
+        later.angle.to_degrees(),
+        100.0 * creep
+    );
+    assert!(
+        creep.abs() < 0.01,
+        "the loaded beam crept by {:.2}%",
+        100.0 * creep
+    );
+}
+
+#[test]
+#[ignore = "fails: MPM tip angle 7-18% above the elastica, fine resolution included (docs/validation.md)"]
+fn cantilever_matches_elastica_2d() {
+    let lambdas = [0.5, 1.5, 4.0];
+    let resolutions = [4usize, 8];
+    let hb = 1.0 / L_OVER_H;
+    let refs: Vec<(f64, f64)> = lambdas
+        .iter()
+        .map(|&lam| {
+            let e = Elastica::solve(lam, FRAC_PI_2);
+            (e.tip_angle(), e.chord_angle(1.0 - hb, 1.0 - 0.5 * hb, 1.0))
+        })
+        .collect();
+    // Six independent runs, spread over the available cores.
+    let jobs: Vec<(usize, usize)> = (0..lambdas.len())
+        .flat_map(|i| (0..resolutions.len()).map(move |j| (i, j)))
+        .collect();
+    let workers = std::thread::available_parallelism()
+        .map_or(2, |n| n.get())
+        .min(jobs.len());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results = std::sync::Mutex::new(vec![None; jobs.len()]);
+    let start = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| loop {
+                // Largest jobs (fine resolution) first.
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&(i, j)) = jobs.iter().rev().nth(k) else {
+                    break;
+                };
+                let out = run_mpm(lambdas[i], resolutions[j], 0.0, 6.0);
+                results.lock().unwrap()[jobs.len() - 1 - k] = Some(out);
+            });
+        }
+    });
+    let results: Vec<Outcome> = results
+        .into_inner()
+        .unwrap()
+        .into_iter()
+        .map(Option::unwrap)
+        .collect();
+    println!(
+        "cantilever 2D plane strain, L/h = {L_OVER_H}, E = {YOUNG:.0e} Pa, ν = {NU}, B_r = {BR} T, φ = 90° \
+         ({:.1} s on {workers} threads)",
+        start.elapsed().as_secs_f64()
+    );
+    println!(
+        "| λ | B (mT) | θ(L) ref (°) | chord ref (°) | MPM h/dx=4 (°) | err | MPM h/dx=8 (°) | err |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut worst_fine: f64 = 0.0;
+    for (i, &lam) in lambdas.iter().enumerate() {
+        let (tip, chord) = refs[i];
+        let coarse = &results[i * 2];
+        let fine = &results[i * 2 + 1];
+        let err = |o: &Outcome| (o.angle - chord) / chord;
+        println!(
+            "| {lam} | {:.3} | {:.2} | {:.2} | {:.2} | {:+.1}% | {:.2} | {:+.1}% |",
+            field_for(lam) * 1e3,
+            tip.to_degrees(),
+            chord.to_degrees(),
+            coarse.angle.to_degrees(),
+            100.0 * err(coarse),
+            fine.angle.to_degrees(),
+            100.0 * err(fine)
+        );
+        for o in [coarse, fine] {
+            println!(
+                "    ({} particles, {} steps, settled: {})",
+                o.particles, o.steps, o.settled
+            );
+        }
+        worst_fine = worst_fine.max(err(fine).abs());
+    }
+    for o in &results {
+        assert!(o.settled, "a run did not settle");
+    }
+    assert!(
+        worst_fine < 0.05,
+        "fine-resolution tip angle error {:.1}% > 5%",
+        100.0 * worst_fine
+    );
+}
+
+/// Diagnostic run, printing what the environment asks for: LAM (λ), CELLS (h/dx), GRAV (a gravity
+/// load in m/s² instead of the field), PERIODS (run length; ≥ 8 disables the settle stop), TRACE
+/// (angle history), PROFILE (θ(s) along the beam against the reference), BACK (cells of
+/// unmagnetized material behind the clamp plane).
+#[test]
+#[ignore = "diagnostic, run by hand"]
+fn cantilever_debug() {
+    let lam: f64 = std::env::var("LAM").map_or(0.5, |s| s.parse().unwrap());
+    let cells: usize = std::env::var("CELLS").map_or(4, |s| s.parse().unwrap());
+    let grav: f64 = std::env::var("GRAV").map_or(0.0, |s| s.parse().unwrap());
+    let periods: f64 = std::env::var("PERIODS").map_or(6.0, |s| s.parse().unwrap());
+    let o = run_mpm(if grav > 0.0 { 0.0 } else { lam }, cells, grav, periods);
+    let e = Elastica::solve(lam, FRAC_PI_2);
+    let hb = 1.0 / L_OVER_H;
+    println!(
+        "lam {lam} cells {cells}: mpm {:.3} ref chord {:.3} settled {} steps {}",
+        o.angle.to_degrees(),
+        e.chord_angle(1.0 - hb, 1.0 - 0.5 * hb, 1.0).to_degrees(),
+        o.settled,
+        o.steps
+    );
+}
