@@ -278,6 +278,24 @@ struct Progress {
     pb: ProgressBar,
     best: f64,
     generations: u64,
+    /// Evaluations finished so far (counted by the executor), and at the start of this generation.
+    evaluations: Arc<std::sync::atomic::AtomicUsize>,
+    generation_base: usize,
+    candidates: usize,
+    generation: u64,
+}
+
+impl Progress {
+    fn refresh(&self) {
+        let done = self
+            .evaluations
+            .load(Ordering::Relaxed)
+            .saturating_sub(self.generation_base);
+        self.pb.set_message(format!(
+            "gen {}: {done}/{} evaluated, best so far {:.4}",
+            self.generation, self.candidates, self.best
+        ));
+    }
 }
 
 impl RunObserver for Progress {
@@ -301,8 +319,8 @@ impl RunObserver for Progress {
     fn on_generation(&mut self, row: &magevo_report::files::GenerationRow) {
         self.best = row.best_so_far_mm;
         self.pb.set_position(row.generation + 1);
-        self.pb.set_message(format!(
-            "gen {}: {} evaluations, best {:.4}, best so far {:.4}",
+        self.pb.println(format!(
+            "gen {:>4}: {:>6} evaluations, best {:.4}, best so far {:.4}",
             row.generation, row.evaluations, row.best_mm, row.best_so_far_mm
         ));
     }
@@ -344,7 +362,7 @@ fn optimize(a: OptimizeArgs) -> Result<()> {
     let pb = bar(
         exp.config.generations,
         a.quiet,
-        "{spinner} [{bar:30}] {pos}/{len} gen {elapsed_precise} ETA {eta} {msg}",
+        "{spinner} [{bar:30}] {pos}/{len} gen, {prefix} {elapsed_precise} ETA {eta} {msg}",
     );
     let mut progress = Progress {
         pb,
