@@ -5,6 +5,7 @@
 //! `cargo run -p magevo-mpm --release --example reference_check` — compare the mean values before
 //! and after a change (they must agree to about 1e-6 relative; the hash changes whenever a float
 //! sum is reordered, and is equal only for bit-identical results).
+#![allow(clippy::needless_range_loop)]
 use magevo_mpm::*;
 
 fn block<const D: usize>(n_per_axis: [usize; D], lo: [f64; D], size: [f64; D]) -> ParticleSet<D> {

@@ -1,4 +1,7 @@
 //! Quick throughput probe: a walker-sized block stepping on the floor under a field.
+//!
+//! Prints the best and the median of several timed trials (the best is the least disturbed by
+//! other work on a shared machine). `walker_throughput [TRIALS]`, default 7.
 use magevo_mpm::*;
 use std::time::Instant;
 
@@ -30,7 +33,8 @@ fn block<const D: usize>(n_per_axis: [usize; D], lo: [f64; D], size: [f64; D]) -
     ps
 }
 
-fn run<const D: usize>(ps: ParticleSet<D>, steps: usize) -> f64 {
+/// (best, median) particle-steps per second over `trials` runs of `steps` steps each.
+fn run<const D: usize>(ps: ParticleSet<D>, steps: usize, trials: usize) -> (f64, f64) {
     let mut gravity = vec![0.0; D];
     gravity[D - 1] = -9.81;
     let params = SimParams {
@@ -48,29 +52,44 @@ fn run<const D: usize>(ps: ParticleSet<D>, steps: usize) -> f64 {
     let mut sim = Simulation::new(params, vec![mat], ps).unwrap();
     let mut b = Vector::<D>::zeros();
     b[0] = -0.005;
-    let t = Instant::now();
-    for _ in 0..steps {
+    for _ in 0..steps / 10 {
         sim.step(&b).unwrap();
     }
-    let s = t.elapsed().as_secs_f64();
-    n as f64 * steps as f64 / s
+    let mut rates: Vec<f64> = (0..trials)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..steps {
+                sim.step(&b).unwrap();
+            }
+            n as f64 * steps as f64 / t.elapsed().as_secs_f64()
+        })
+        .collect();
+    rates.sort_by(|a, b| b.total_cmp(a));
+    (rates[0], rates[rates.len() / 2])
 }
 
 fn main() {
+    let trials: usize = std::env::args()
+        .nth(1)
+        .map_or(7, |s| s.parse().expect("TRIALS"));
     let p3 = block::<3>(
         [15, 76, 9],
         [3.0e-3, 3.8e-3, 1.74e-3],
         [1.5e-3, 3.7e-3, 0.185e-3],
     );
+    let n3 = p3.len();
+    let (best, median) = run(p3, 300, trials);
     println!(
-        "3D particles {}: {:.2} M particle-steps/s",
-        p3.len(),
-        run(p3.clone(), 2000) / 1e6
+        "3D particles {n3}: {:.2} M particle-steps/s (best of {trials}; median {:.2})",
+        best / 1e6,
+        median / 1e6
     );
     let p2 = block::<2>([76, 9], [3.8e-3, 1.74e-3], [3.7e-3, 0.185e-3]);
+    let n2 = p2.len();
+    let (best, median) = run(p2, 4000, trials);
     println!(
-        "2D particles {}: {:.2} M particle-steps/s",
-        p2.len(),
-        run(p2.clone(), 20000) / 1e6
+        "2D particles {n2}: {:.2} M particle-steps/s (best of {trials}; median {:.2})",
+        best / 1e6,
+        median / 1e6
     );
 }

@@ -5,6 +5,9 @@
 //! block is re-fitted to the particles' stencils, so clearing and scanning cost scales with the body,
 //! not with the domain (the original cleared and scanned a dense 250³ grid every step).
 
+// The stencil loops index several per-axis arrays with one axis or offset variable.
+#![allow(clippy::needless_range_loop)]
+
 use crate::math::{Real, Vector};
 
 /// Number of nodes in the quadratic B-spline stencil of one particle: 3^D.
@@ -43,6 +46,9 @@ pub struct Grid<const D: usize> {
     pub stencil: [usize; 27],
     /// The nodes, `dims.iter().product()` of them in use.
     pub nodes: Vec<Node>,
+    /// Scratch for particle-to-grid: each particle's momentum vectors, see
+    /// [`crate::transfer::ParticleMomentum`].
+    pub(crate) momenta: Vec<[Node; 4]>,
 }
 
 impl<const D: usize> Default for Grid<D> {
@@ -53,6 +59,7 @@ impl<const D: usize> Default for Grid<D> {
             strides: [0; D],
             stencil: [0; 27],
             nodes: Vec::new(),
+            momenta: Vec::new(),
         }
     }
 }

@@ -4,13 +4,17 @@
 //! stress enters the particle's affine momentum as A = −(4/dx²)·dt·V·P·Fᵀ + m·C, so a node at offset
 //! d = x_i − x_p receives w·(m·v + A·d).
 
+// The stencil loops index several per-axis arrays with one axis or offset variable.
+#![allow(clippy::needless_range_loop)]
+
 use crate::boundary::Boundary;
 use crate::constitutive::hard_magnetic;
-use crate::constitutive::{ConstitutiveModel, Material};
+use crate::constitutive::{ConstitutiveModel, Material, NeoHookean};
 use crate::error::SimError;
 use crate::grid::{node_vector, Grid, Node, MASS};
 use crate::math::{det, Matrix, Position, Real, Vector};
 use crate::particles::ParticleSet;
+use node4::{add_offset, V4};
 
 /// Quadratic B-spline weights of one particle.
 #[derive(Debug, Clone, Copy)]
@@ -63,6 +67,257 @@ pub fn weights<const D: usize>(x: &Position<D>, inv_dx: f64) -> Weights<D> {
     Weights { base, fx, w }
 }
 
+/// Four-lane node arithmetic for the stencil loops.
+///
+/// On x86-64 with f32 this is one SSE register (part of the baseline, so no `target-cpu` is needed)
+/// through `core::arch`; elsewhere, and with the `f64` feature, a plain array. Written on arrays,
+/// LLVM split node vectors into 2 + 1 lanes where it saw that a lane was unused, and spent more
+/// instructions on shuffles than on arithmetic; an explicit vector type keeps every node one load,
+/// one multiply and one add. Lane-wise IEEE operations either way: the results are the same.
+mod node4 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse", not(feature = "f64")))]
+    pub use sse::V4;
+
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse", not(feature = "f64"))))]
+    pub use portable::V4;
+
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse", not(feature = "f64")))]
+    mod sse {
+        use crate::grid::Node;
+        use core::arch::x86_64::{
+            __m128, _mm_add_ps, _mm_loadu_ps, _mm_mul_ps, _mm_set1_ps, _mm_setzero_ps,
+            _mm_storeu_ps,
+        };
+
+        /// A node-sized vector in an SSE register.
+        #[derive(Clone, Copy)]
+        pub struct V4(__m128);
+
+        impl V4 {
+            /// All lanes zero.
+            #[inline(always)]
+            pub fn zero() -> Self {
+                // SAFETY: the cfg above guarantees SSE.
+                Self(unsafe { _mm_setzero_ps() })
+            }
+            /// All lanes `s`.
+            #[inline(always)]
+            pub fn splat(s: f32) -> Self {
+                // SAFETY: the cfg above guarantees SSE.
+                Self(unsafe { _mm_set1_ps(s) })
+            }
+            /// The lanes of `n`.
+            #[inline(always)]
+            pub fn load(n: &Node) -> Self {
+                // SAFETY: `n` is four readable f32; the load has no alignment requirement.
+                Self(unsafe { _mm_loadu_ps(n.as_ptr()) })
+            }
+            /// Writes the lanes to `n`.
+            #[inline(always)]
+            pub fn store(self, n: &mut Node) {
+                // SAFETY: `n` is four writable f32; the store has no alignment requirement.
+                unsafe { _mm_storeu_ps(n.as_mut_ptr(), self.0) }
+            }
+            /// Lane-wise sum.
+            #[inline(always)]
+            pub fn add(self, o: Self) -> Self {
+                // SAFETY: the cfg above guarantees SSE.
+                Self(unsafe { _mm_add_ps(self.0, o.0) })
+            }
+            /// Lane-wise product.
+            #[inline(always)]
+            pub fn mul(self, o: Self) -> Self {
+                // SAFETY: the cfg above guarantees SSE.
+                Self(unsafe { _mm_mul_ps(self.0, o.0) })
+            }
+            /// The lanes as an array.
+            #[inline(always)]
+            pub fn to_array(self) -> Node {
+                let mut n = [0.0; 4];
+                self.store(&mut n);
+                n
+            }
+        }
+    }
+
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse", not(feature = "f64"))))]
+    mod portable {
+        use crate::grid::Node;
+        use crate::math::Real;
+
+        /// A node-sized vector as an array.
+        #[derive(Clone, Copy)]
+        pub struct V4(Node);
+
+        impl V4 {
+            /// All lanes zero.
+            #[inline(always)]
+            pub fn zero() -> Self {
+                Self([0.0; 4])
+            }
+            /// All lanes `s`.
+            #[inline(always)]
+            pub fn splat(s: Real) -> Self {
+                Self([s; 4])
+            }
+            /// The lanes of `n`.
+            #[inline(always)]
+            pub fn load(n: &Node) -> Self {
+                Self(*n)
+            }
+            /// Writes the lanes to `n`.
+            #[inline(always)]
+            pub fn store(self, n: &mut Node) {
+                *n = self.0;
+            }
+            /// Lane-wise sum.
+            #[inline(always)]
+            pub fn add(self, o: Self) -> Self {
+                let (a, b) = (self.0, o.0);
+                Self([a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]])
+            }
+            /// Lane-wise product.
+            #[inline(always)]
+            pub fn mul(self, o: Self) -> Self {
+                let (a, b) = (self.0, o.0);
+                Self([a[0] * b[0], a[1] * b[1], a[2] * b[2], a[3] * b[3]])
+            }
+            /// The lanes as an array.
+            #[inline(always)]
+            pub fn to_array(self) -> Node {
+                self.0
+            }
+        }
+    }
+
+    /// `a + o·b` for a stencil offset `o` ∈ {0, 1, 2}; with the loops unrolled `o` is a constant,
+    /// so the `o = 0` term (an add of ±0) and the `o = 1` product vanish, and `2·b` is `b + b`
+    /// (exact). The sums are otherwise those of `a + b·o`, rounding included.
+    #[inline(always)]
+    pub fn add_offset(a: V4, b: V4, o: usize) -> V4 {
+        match o {
+            0 => a,
+            1 => a.add(b),
+            _ => a.add(b.add(b)),
+        }
+    }
+}
+
+/// Lane arrays: [`WIDTH`] particles' copies of one quantity, operated on lane by lane.
+///
+/// Every operation is a short loop over the lanes that LLVM turns into one SIMD instruction (four
+/// f32 lanes fill an SSE register, the x86-64 baseline), so the per-particle stress runs on four
+/// particles at once without target-specific code or `unsafe`.
+pub(crate) mod lanes {
+    use crate::math::Real;
+
+    /// Particles per batch.
+    pub const WIDTH: usize = 4;
+    /// One quantity of [`WIDTH`] particles.
+    pub type Lanes = [Real; WIDTH];
+    /// A `D`×`D` matrix of lane arrays, `m[row][column]`.
+    pub type LaneMatrix<const D: usize> = [[Lanes; D]; D];
+
+    /// All lanes `v`.
+    #[inline(always)]
+    pub fn splat(v: Real) -> Lanes {
+        [v; WIDTH]
+    }
+    /// Lane-wise `f`.
+    #[inline(always)]
+    pub fn map(a: Lanes, f: impl Fn(Real) -> Real) -> Lanes {
+        let mut r = a;
+        for i in 0..WIDTH {
+            r[i] = f(a[i]);
+        }
+        r
+    }
+    /// Lane-wise `a + b`.
+    #[inline(always)]
+    pub fn add(a: Lanes, b: Lanes) -> Lanes {
+        let mut r = a;
+        for i in 0..WIDTH {
+            r[i] = a[i] + b[i];
+        }
+        r
+    }
+    /// Lane-wise `a − b`.
+    #[inline(always)]
+    pub fn sub(a: Lanes, b: Lanes) -> Lanes {
+        let mut r = a;
+        for i in 0..WIDTH {
+            r[i] = a[i] - b[i];
+        }
+        r
+    }
+    /// Lane-wise `a·b`.
+    #[inline(always)]
+    pub fn mul(a: Lanes, b: Lanes) -> Lanes {
+        let mut r = a;
+        for i in 0..WIDTH {
+            r[i] = a[i] * b[i];
+        }
+        r
+    }
+    /// Lane-wise `a / b`.
+    #[inline(always)]
+    pub fn div(a: Lanes, b: Lanes) -> Lanes {
+        let mut r = a;
+        for i in 0..WIDTH {
+            r[i] = a[i] / b[i];
+        }
+        r
+    }
+    /// Lane-wise negation.
+    #[inline(always)]
+    pub fn neg(a: Lanes) -> Lanes {
+        let mut r = a;
+        for i in 0..WIDTH {
+            r[i] = -a[i];
+        }
+        r
+    }
+
+    /// Determinant, with the operations of [`crate::math::det`].
+    #[inline(always)]
+    pub fn det<const D: usize>(m: &LaneMatrix<D>) -> Lanes {
+        let e = |r: usize, c: usize| m[r][c];
+        match D {
+            2 => sub(mul(e(0, 0), e(1, 1)), mul(e(0, 1), e(1, 0))),
+            _ => add(
+                sub(
+                    mul(e(0, 0), sub(mul(e(1, 1), e(2, 2)), mul(e(1, 2), e(2, 1)))),
+                    mul(e(0, 1), sub(mul(e(1, 0), e(2, 2)), mul(e(1, 2), e(2, 0)))),
+                ),
+                mul(e(0, 2), sub(mul(e(1, 0), e(2, 1)), mul(e(1, 1), e(2, 0)))),
+            ),
+        }
+    }
+
+    /// Cofactor matrix, with the operations of [`crate::math::cofactor`].
+    #[inline(always)]
+    pub fn cofactor<const D: usize>(m: &LaneMatrix<D>) -> LaneMatrix<D> {
+        let mut out = *m;
+        for i in 0..D {
+            for j in 0..D {
+                out[i][j] = if D == 2 {
+                    let v = m[1 - i][1 - j];
+                    if i == j {
+                        v
+                    } else {
+                        neg(v)
+                    }
+                } else {
+                    let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
+                    let (j1, j2) = ((j + 1) % 3, (j + 2) % 3);
+                    sub(mul(m[i1][j1], m[i2][j2]), mul(m[i1][j2], m[i2][j1]))
+                };
+            }
+        }
+        out
+    }
+}
+
 /// Per-step constants shared by the three phases.
 pub(crate) struct StepContext<const D: usize> {
     pub dx: Real,
@@ -77,17 +332,6 @@ pub(crate) struct StepContext<const D: usize> {
     pub fixed_regions: Vec<([f64; D], [f64; D])>,
     pub step: u64,
     pub time: f64,
-}
-
-/// Lane-wise `a + b·s` on node-sized vectors; LLVM turns these into single SIMD operations.
-#[inline(always)]
-fn mul_add4(a: Node, b: Node, s: Real) -> Node {
-    [
-        a[0] + b[0] * s,
-        a[1] + b[1] * s,
-        a[2] + b[2] * s,
-        a[3] + b[3] * s,
-    ]
 }
 
 /// A `D`-vector padded to four lanes (velocity lanes first, lane 3 = `last`).
@@ -112,71 +356,297 @@ fn third_axis_weights<const D: usize>(w: &[[Real; 3]; D]) -> [Real; 3] {
     }
 }
 
+/// Number of stencil nodes along the third (padded) axis: 3 in 3D, 1 in 2D.
+#[inline(always)]
+const fn third_axis_len(d: usize) -> usize {
+    if d == 3 {
+        3
+    } else {
+        1
+    }
+}
+
+/// The nodes of the stencil whose base node has linear index `origin`, as one slice running from
+/// the base node to the stencil's last node (offset `2·s0 + 2·s1 + nk − 1`).
+///
+/// Checking the whole stencil once here is what lets the unrolled loops below index it without a
+/// check per node (see the `SAFETY` notes there). Panics if the stencil leaves the grid, which
+/// the fitted grid rules out.
+#[inline(always)]
+fn stencil_block(nodes: &[Node], origin: usize, span: usize) -> &[Node] {
+    &nodes[origin..origin + span]
+}
+
+/// Mutable [`stencil_block`].
+#[inline(always)]
+fn stencil_block_mut(nodes: &mut [Node], origin: usize, span: usize) -> &mut [Node] {
+    &mut nodes[origin..origin + span]
+}
+
 /// Particle-to-grid: scatters mass and momentum (including the stress impulse) to the grid.
+///
+/// Two passes: [`particle_momenta`] evaluates the stress and the affine momentum of every particle
+/// into the grid's scratch buffer, then [`scatter`] adds them to the stencil nodes. Split, each
+/// loop keeps its working set in registers (the fused loop spilled), and each can be profiled.
 pub(crate) fn particle_to_grid<const D: usize>(
     ctx: &StepContext<D>,
     particles: &ParticleSet<D>,
     materials: &[Material],
     grid: &mut Grid<D>,
 ) -> Result<(), SimError> {
-    let nk = if D == 3 { 3 } else { 1 };
+    let mut momenta = std::mem::take(&mut grid.momenta);
+    momenta.resize(particles.len(), [[0.0; 4]; 4]);
+    let result = particle_momenta(ctx, particles, materials, &mut momenta);
+    if result.is_ok() {
+        scatter(ctx, particles, &momenta, grid);
+    }
+    grid.momenta = momenta;
+    result
+}
+
+/// The four node-sized vectors a particle scatters: `[q, c0, c1, c2]`, where the node at stencil
+/// offset o receives w·(q + o₀·c0 + o₁·c1 + o₂·c2) (c2 = 0 in 2D). Lane 3 of q is the mass.
+pub type ParticleMomentum = [Node; 4];
+
+/// Stress and affine momentum of each particle (the first half of particle-to-grid).
+///
+/// Neo-Hookean particles go [`lanes::WIDTH`] at a time through the lane form of the law (a last,
+/// partial batch repeats its last particle in the spare lanes and discards them); a batch with
+/// another law or an inverted particle takes the scalar path, which also reports the error.
+#[inline(never)]
+fn particle_momenta<const D: usize>(
+    ctx: &StepContext<D>,
+    particles: &ParticleSet<D>,
+    materials: &[Material],
+    out: &mut [ParticleMomentum],
+) -> Result<(), SimError> {
+    use lanes::{LaneMatrix, WIDTH};
     let stress_scale = -4.0 / (ctx.dx * ctx.dx) * ctx.dt;
-    let (s0, s1) = (grid.strides[0], grid.strides[1]);
-    for p in 0..particles.len() {
-        let f = &particles.f[p];
-        let j = det(f);
-        if !(j > 0.0) {
-            return Err(if j.is_finite() {
-                SimError::Inverted {
-                    step: ctx.step,
-                    time: ctx.time,
-                    particle: p,
-                    det: j as f64,
+    let n = particles.len();
+    let (xs, vs, cs, fs) = (
+        &particles.x[..n],
+        &particles.v[..n],
+        &particles.c[..n],
+        &particles.f[..n],
+    );
+    let (masses, volumes, rem, mat) = (
+        &particles.mass[..n],
+        &particles.volume[..n],
+        &particles.remanence[..n],
+        &particles.material[..n],
+    );
+    let out = &mut out[..n];
+    let bm = ctx.b_over_mu0;
+    let mut p = 0;
+    while p < n {
+        let used = (n - p).min(WIDTH);
+        let idx: [usize; WIDTH] = std::array::from_fn(|l| p + l.min(used - 1));
+        let mut g = lanes::splat(0.0);
+        let mut k = lanes::splat(0.0);
+        let mut neo = true;
+        for l in 0..WIDTH {
+            match &materials[mat[idx[l]] as usize] {
+                Material::NeoHookean(m) => {
+                    g[l] = m.shear_modulus as Real;
+                    k[l] = m.bulk_modulus as Real;
                 }
-            } else {
-                SimError::NonFinite {
-                    step: ctx.step,
-                    time: ctx.time,
-                    particle: p,
-                    quantity: "deformation gradient",
-                }
-            });
+                _ => neo = false,
+            }
         }
-        let material = &materials[particles.material[p] as usize];
-        let p_el = ConstitutiveModel::<D>::first_piola(material, f, j);
-        let stress_ft = p_el * f.transpose()
-            + hard_magnetic::stress_times_ft(&ctx.b_over_mu0, f, &particles.remanence[p]);
-        let mass = particles.mass[p];
-        let affine = stress_ft * (stress_scale * particles.volume[p]) + particles.c[p] * mass;
-        let wts = weights(&particles.x[p], ctx.inv_dx);
-        // A node at offset o receives w·(m·v + A·(o − fx)·dx): fold the −fx part into the
-        // particle's momentum once, and add dx·o_d·A[:, d] axis by axis inside the loop nest.
-        let q = pad4(&(particles.v[p] * mass - affine * (wts.fx * ctx.dx)), mass);
-        let c0 = pad4(&(affine.column(0) * ctx.dx), 0.0);
-        let c1 = pad4(&(affine.column(1) * ctx.dx), 0.0);
-        let c2 = if D == 3 {
-            pad4(&(affine.column(D - 1) * ctx.dx), 0.0)
+        let zero = lanes::splat(0.0);
+        let mut f: LaneMatrix<D> = [[zero; D]; D];
+        for r in 0..D {
+            for c in 0..D {
+                for l in 0..WIDTH {
+                    f[r][c][l] = fs[idx[l]][(r, c)];
+                }
+            }
+        }
+        let j = lanes::det(&f);
+        if !neo || !j.iter().all(|&j| j > 0.0) {
+            for q in p..p + used {
+                out[q] = particle_momentum(ctx, particles, materials, q)?;
+            }
+            p += used;
+            continue;
+        }
+        let pe = NeoHookean::first_piola_lanes::<D>(g, k, &f, j);
+        let mut br = [zero; D];
+        let mut v = [zero; D];
+        let mut fxdx = [zero; D];
+        let mut mass = zero;
+        let mut vscale = zero;
+        for l in 0..WIDTH {
+            let i = idx[l];
+            for d in 0..D {
+                br[d][l] = rem[i][d];
+                v[d][l] = vs[i][d];
+                // The fractional position, exactly as `weights` computes it in the scatter.
+                let xs = xs[i][d] * ctx.inv_dx;
+                fxdx[d][l] = (xs - floor_i64(xs - 0.5) as f64) as Real * ctx.dx;
+            }
+            mass[l] = masses[i];
+            vscale[l] = stress_scale * volumes[i];
+        }
+        // F·B̃_r, then A = (P·Fᵀ − (B/μ0) ⊗ (F·B̃_r))·(scale·V) + m·C.
+        let mut fbr = [zero; D];
+        for r in 0..D {
+            let mut s = lanes::mul(f[r][0], br[0]);
+            for m in 1..D {
+                s = lanes::add(s, lanes::mul(f[r][m], br[m]));
+            }
+            fbr[r] = s;
+        }
+        let mut affine: LaneMatrix<D> = [[zero; D]; D];
+        for r in 0..D {
+            for c in 0..D {
+                let mut s = lanes::mul(pe[r][0], f[c][0]);
+                for m in 1..D {
+                    s = lanes::add(s, lanes::mul(pe[r][m], f[c][m]));
+                }
+                let s = lanes::add(s, lanes::neg(lanes::mul(lanes::splat(bm[r]), fbr[c])));
+                let mut cc = zero;
+                for l in 0..WIDTH {
+                    cc[l] = cs[idx[l]][(r, c)];
+                }
+                affine[r][c] = lanes::add(lanes::mul(s, vscale), lanes::mul(cc, mass));
+            }
+        }
+        // q = m·v − A·(fx·dx); column d of A times dx.
+        let mut q = [zero; D];
+        for r in 0..D {
+            let mut s = lanes::mul(affine[r][0], fxdx[0]);
+            for c in 1..D {
+                s = lanes::add(s, lanes::mul(affine[r][c], fxdx[c]));
+            }
+            q[r] = lanes::sub(lanes::mul(v[r], mass), s);
+        }
+        let dx = lanes::splat(ctx.dx);
+        let mut col = [[zero; D]; D];
+        for c in 0..D {
+            for r in 0..D {
+                col[c][r] = lanes::mul(affine[r][c], dx);
+            }
+        }
+        for l in 0..used {
+            let mut m = [[0.0; 4]; 4];
+            for d in 0..D {
+                m[0][d] = q[d][l];
+                m[1][d] = col[0][d][l];
+                m[2][d] = col[1][d][l];
+                if D == 3 {
+                    m[3][d] = col[D - 1][d][l];
+                }
+            }
+            m[0][MASS] = mass[l];
+            out[p + l] = m;
+        }
+        p += used;
+    }
+    Ok(())
+}
+
+/// [`particle_momenta`] of one particle, through the material's scalar law.
+#[inline(never)]
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // a NaN determinant must take the error path
+fn particle_momentum<const D: usize>(
+    ctx: &StepContext<D>,
+    particles: &ParticleSet<D>,
+    materials: &[Material],
+    p: usize,
+) -> Result<ParticleMomentum, SimError> {
+    let stress_scale = -4.0 / (ctx.dx * ctx.dx) * ctx.dt;
+    let f = &particles.f[p];
+    let j = det(f);
+    if !(j > 0.0) {
+        return Err(if j.is_finite() {
+            SimError::Inverted {
+                step: ctx.step,
+                time: ctx.time,
+                particle: p,
+                det: j as f64,
+            }
         } else {
-            [0.0; 4]
-        };
+            SimError::NonFinite {
+                step: ctx.step,
+                time: ctx.time,
+                particle: p,
+                quantity: "deformation gradient",
+            }
+        });
+    }
+    let material = &materials[particles.material[p] as usize];
+    let p_el = ConstitutiveModel::<D>::first_piola(material, f, j);
+    let stress_ft = p_el * f.transpose()
+        + hard_magnetic::stress_times_ft(&ctx.b_over_mu0, f, &particles.remanence[p]);
+    let mass = particles.mass[p];
+    let affine = stress_ft * (stress_scale * particles.volume[p]) + particles.c[p] * mass;
+    let fx = Vector::<D>::from_fn(|d, _| {
+        let xs = particles.x[p][d] * ctx.inv_dx;
+        (xs - floor_i64(xs - 0.5) as f64) as Real
+    });
+    // A node at offset o receives w·(m·v + A·(o − fx)·dx): fold the −fx part into the
+    // particle's momentum once, and add dx·o_d·A[:, d] axis by axis inside the loop nest.
+    let q = pad4(&(particles.v[p] * mass - affine * (fx * ctx.dx)), mass);
+    let c0 = pad4(&(affine.column(0) * ctx.dx), 0.0);
+    let c1 = pad4(&(affine.column(1) * ctx.dx), 0.0);
+    let c2 = if D == 3 {
+        pad4(&(affine.column(D - 1) * ctx.dx), 0.0)
+    } else {
+        [0.0; 4]
+    };
+    Ok([q, c0, c1, c2])
+}
+
+/// Adds each particle's momentum and mass to its stencil nodes (the second half of P2G).
+#[inline(never)]
+fn scatter<const D: usize>(
+    ctx: &StepContext<D>,
+    particles: &ParticleSet<D>,
+    momenta: &[ParticleMomentum],
+    grid: &mut Grid<D>,
+) {
+    let nk = third_axis_len(D);
+    let (s0, s1) = (grid.strides[0], grid.strides[1]);
+    let span = 2 * s0 + 2 * s1 + nk;
+    let count = grid.len();
+    let nodes = &mut grid.nodes[..count];
+    let n = particles.len();
+    let (xs, momenta) = (&particles.x[..n], &momenta[..n]);
+    for p in 0..n {
+        let wts = weights(&xs[p], ctx.inv_dx);
+        let [q, c0, c1, c2] = momenta[p].map(|v| V4::load(&v));
         let wk = third_axis_weights(&wts.w);
-        let origin = grid.index(&wts.base);
+        let block = stencil_block_mut(nodes, grid_index(&wts.base, &grid.lo, &grid.strides), span);
         for i in 0..3 {
             let wi = wts.w[0][i];
-            let vi = mul_add4(q, c0, i as Real);
+            let vi = add_offset(q, c0, i);
             for jj in 0..3 {
                 let wij = wi * wts.w[1][jj];
-                let vij = mul_add4(vi, c1, jj as Real);
-                let start = origin + i * s0 + jj * s1;
-                let row = &mut grid.nodes[start..start + nk];
-                for (k, node) in row.iter_mut().enumerate() {
-                    let val = mul_add4(vij, c2, k as Real);
-                    *node = mul_add4(*node, val, wij * wk[k]);
+                let vij = add_offset(vi, c1, jj);
+                for k in 0..nk {
+                    let val = add_offset(vij, c2, k);
+                    let w = if D == 3 { wij * wk[k] } else { wij };
+                    let at = i * s0 + jj * s1 + k;
+                    debug_assert!(at < block.len());
+                    // SAFETY: at ≤ 2·s0 + 2·s1 + nk − 1 = span − 1 < block.len() = span.
+                    let node = unsafe { block.get_unchecked_mut(at) };
+                    V4::load(node).add(val.mul(V4::splat(w))).store(node);
                 }
             }
         }
     }
-    Ok(())
+}
+
+/// Linear index of global node `g` in a block starting at `lo` with `strides`, as
+/// [`Grid::index`] (repeated here so the borrow of the nodes and of the layout can be split).
+#[inline(always)]
+fn grid_index<const D: usize>(g: &[i64; D], lo: &[i64; D], strides: &[usize; D]) -> usize {
+    let mut i = 0usize;
+    for d in 0..D {
+        i += (g[d] - lo[d]) as usize * strides[d];
+    }
+    i
 }
 
 /// Grid update: momentum to velocity, damping, gravity, fixed regions and wall rules.
@@ -237,43 +707,70 @@ pub(crate) fn update_grid<const D: usize>(ctx: &StepContext<D>, grid: &mut Grid<
 
 /// Grid-to-particle: gathers velocity and its gradient, updates C, F and x, and returns the bounding
 /// box of the particles' new stencil bases for the next step's grid.
+#[inline(never)]
 pub(crate) fn grid_to_particle<const D: usize>(
     ctx: &StepContext<D>,
     particles: &mut ParticleSet<D>,
     grid: &Grid<D>,
 ) -> Result<([i64; D], [i64; D]), SimError> {
-    let nk = if D == 3 { 3 } else { 1 };
+    let nk = third_axis_len(D);
     let (s0, s1) = (grid.strides[0], grid.strides[1]);
+    let span = 2 * s0 + 2 * s1 + nk;
+    let nodes = grid.active();
     let c_scale = 4.0 / (ctx.dx * ctx.dx);
     let mut lo = [i64::MAX; D];
     let mut hi = [i64::MIN; D];
     let dt = ctx.dt;
-    for p in 0..particles.len() {
-        let wts = weights(&particles.x[p], ctx.inv_dx);
+    let n = particles.len();
+    let ParticleSet {
+        x: xs,
+        v: vs,
+        c: cs,
+        f: fs,
+        fixed,
+        ..
+    } = particles;
+    let (xs, vs, cs, fs, fixed) = (
+        &mut xs[..n],
+        &mut vs[..n],
+        &mut cs[..n],
+        &mut fs[..n],
+        &fixed[..n],
+    );
+    for p in 0..n {
+        let wts = weights(&xs[p], ctx.inv_dx);
         let wk = third_axis_weights(&wts.w);
-        let origin = grid.index(&wts.base);
+        let block = stencil_block(nodes, grid.index(&wts.base), span);
         // v_p = Σ w·v_i, and t_d = Σ w·v_i·o_d per axis, summed inside out so each node costs one
         // product and two sums; then B = Σ w·v_i·(o − fx)ᵀ·dx = dx·(t_d − v_p·fx_d) column by column.
-        let mut vp = [0.0; 4];
-        let mut t = [[0.0; 4]; 3];
+        // The o = 0 terms of t_d add nothing and are left out (see `add_offset4`).
+        let mut vp = V4::zero();
+        let mut t = [V4::zero(); 3];
         for i in 0..3 {
-            let mut si = [0.0; 4];
+            let mut si = V4::zero();
             for jj in 0..3 {
                 let wij = wts.w[0][i] * wts.w[1][jj];
-                let start = origin + i * s0 + jj * s1;
-                let row = &grid.nodes[start..start + nk];
-                let mut sij = [0.0; 4];
-                for (k, node) in row.iter().enumerate() {
-                    let wv = mul_add4([0.0; 4], *node, wij * wk[k]);
-                    sij = mul_add4(sij, wv, 1.0);
-                    t[2] = mul_add4(t[2], wv, k as Real);
+                let mut sij = V4::zero();
+                for k in 0..nk {
+                    let at = i * s0 + jj * s1 + k;
+                    debug_assert!(at < block.len());
+                    // SAFETY: at ≤ 2·s0 + 2·s1 + nk − 1 = span − 1 < block.len() = span.
+                    let node = V4::load(unsafe { block.get_unchecked(at) });
+                    let w = if D == 3 { wij * wk[k] } else { wij };
+                    let wv = node.mul(V4::splat(w));
+                    sij = if k == 0 { wv } else { sij.add(wv) };
+                    if D == 3 {
+                        t[2] = add_offset(t[2], wv, k);
+                    }
                 }
-                si = mul_add4(si, sij, 1.0);
-                t[1] = mul_add4(t[1], sij, jj as Real);
+                si = if jj == 0 { sij } else { si.add(sij) };
+                t[1] = add_offset(t[1], sij, jj);
             }
-            vp = mul_add4(vp, si, 1.0);
-            t[0] = mul_add4(t[0], si, i as Real);
+            vp = if i == 0 { si } else { vp.add(si) };
+            t[0] = add_offset(t[0], si, i);
         }
+        let vp = vp.to_array();
+        let t = t.map(V4::to_array);
         let vp = Vector::<D>::from_fn(|d, _| vp[d]);
         let mut b = Matrix::<D>::zeros();
         for d in 0..D {
@@ -281,20 +778,20 @@ pub(crate) fn grid_to_particle<const D: usize>(
                 b[(r, d)] = (t[d][r] - vp[r] * wts.fx[d]) * ctx.dx;
             }
         }
-        if particles.fixed[p] {
-            particles.v[p] = Vector::zeros();
-            particles.c[p] = Matrix::zeros();
+        if fixed[p] {
+            vs[p] = Vector::zeros();
+            cs[p] = Matrix::zeros();
         } else {
             let c = b * c_scale;
-            particles.f[p] = (Matrix::<D>::identity() + c * dt) * particles.f[p];
-            particles.c[p] = c;
-            particles.v[p] = vp;
-            let x = &mut particles.x[p];
+            fs[p] = (Matrix::<D>::identity() + c * dt) * fs[p];
+            cs[p] = c;
+            vs[p] = vp;
+            let x = &mut xs[p];
             for d in 0..D {
                 x[d] += (dt * vp[d]) as f64;
             }
         }
-        let x = &particles.x[p];
+        let x = &xs[p];
         if !x.iter().all(|c| c.is_finite()) || !vp.iter().all(|c| c.is_finite()) {
             return Err(SimError::NonFinite {
                 step: ctx.step,

@@ -7,6 +7,7 @@
 
 use super::{positive, ConstitutiveModel};
 use crate::math::{cofactor, det, Matrix, Real};
+use crate::transfer::lanes::{self, LaneMatrix, Lanes};
 use serde::{Deserialize, Serialize};
 
 /// Parameters of the neo-Hookean law.
@@ -52,6 +53,69 @@ fn first_invariant<const D: usize>(f: &Matrix<D>) -> Real {
     }
 }
 
+/// J^(−2/3) for J > 0 (a normal float), within about 2 ulp in f32 (1/cbrt(J)² is within 1.7).
+///
+/// In f32 this is the classic inverse-cube-root bit trick (an initial guess within 3.5 %) and three
+/// Newton steps y ← y + y·(1 − J·y³)/3, which square the error each time and keep the final
+/// rounding small; unlike `cbrt` (a libm call, then a division) it is a dozen branch-free
+/// multiplies that the compiler can run on several particles at once. In f64 it is 1/cbrt(J)².
+#[inline(always)]
+pub fn j_minus_two_thirds(j: Real) -> Real {
+    #[cfg(not(feature = "f64"))]
+    {
+        let mut y = f32::from_bits(0x54a2_3000 - j.to_bits() / 3);
+        for _ in 0..3 {
+            let y3 = y * y * y;
+            y += y * ((1.0 - j * y3) * (1.0 / 3.0));
+        }
+        y * y
+    }
+    #[cfg(feature = "f64")]
+    {
+        let c = j.cbrt();
+        1.0 / (c * c)
+    }
+}
+
+impl NeoHookean {
+    /// [`ConstitutiveModel::first_piola`] for [`lanes::WIDTH`] particles at once, lane by lane, with
+    /// per-lane moduli `g` and `k` (Pa): the same law and the same operations as the scalar form,
+    /// written on lane arrays so that each operation becomes one SIMD instruction.
+    #[inline(always)]
+    pub(crate) fn first_piola_lanes<const D: usize>(
+        g: Lanes,
+        k: Lanes,
+        f: &LaneMatrix<D>,
+        j: Lanes,
+    ) -> LaneMatrix<D> {
+        let cof = lanes::cofactor(f);
+        let mut i1 = lanes::splat(0.0);
+        for row in f {
+            for e in row {
+                i1 = lanes::add(i1, lanes::mul(*e, *e));
+            }
+        }
+        if D == 2 {
+            i1 = lanes::add(i1, lanes::splat(1.0));
+        }
+        let j_m23 = lanes::map(j, j_minus_two_thirds);
+        let i1_3 = lanes::div(i1, lanes::splat(3.0));
+        let a = lanes::mul(g, j_m23);
+        let b = lanes::mul(lanes::mul(k, j), lanes::sub(j, lanes::splat(1.0)));
+        let mut p = cof;
+        for r in 0..D {
+            for c in 0..D {
+                let fit = lanes::div(cof[r][c], j);
+                p[r][c] = lanes::add(
+                    lanes::mul(lanes::sub(f[r][c], lanes::mul(fit, i1_3)), a),
+                    lanes::mul(fit, b),
+                );
+            }
+        }
+        p
+    }
+}
+
 impl<const D: usize> ConstitutiveModel<D> for NeoHookean {
     #[inline(always)]
     fn first_piola(&self, f: &Matrix<D>, j: Real) -> Matrix<D> {
@@ -60,9 +124,7 @@ impl<const D: usize> ConstitutiveModel<D> for NeoHookean {
         // F⁻ᵀ = cof(F)/J.
         let f_inv_t = cofactor(f) / j;
         let i1 = first_invariant(f);
-        // J^(−2/3) through cbrt: several times cheaper than powf in the per-particle loop.
-        let cbrt_j = j.cbrt();
-        let j_m23 = 1.0 / (cbrt_j * cbrt_j);
+        let j_m23 = j_minus_two_thirds(j);
         (f - f_inv_t * (i1 / 3.0)) * (g * j_m23) + f_inv_t * (k * j * (j - 1.0))
     }
 
@@ -81,5 +143,58 @@ impl<const D: usize> ConstitutiveModel<D> for NeoHookean {
     fn validate(&self) -> Result<(), String> {
         positive("shear_modulus", self.shear_modulus)?;
         positive("bulk_modulus", self.bulk_modulus)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::transfer::lanes::WIDTH;
+
+    #[test]
+    fn j_minus_two_thirds_is_accurate() {
+        let mut j: Real = 1e-30;
+        while j < 1e30 {
+            let exact = (j as f64).powf(-2.0 / 3.0);
+            let rel = (j_minus_two_thirds(j) as f64 / exact - 1.0).abs();
+            assert!(
+                rel < 3.0 * Real::EPSILON as f64,
+                "J = {j}: relative error {rel:e}"
+            );
+            j *= 1.001;
+        }
+    }
+
+    #[test]
+    fn lanes_match_the_scalar_law() {
+        let m = NeoHookean::new(28166.0, 20.0 * 28166.0);
+        let fs = [
+            Matrix::<3>::new(1.02, 0.05, -0.01, 0.03, 0.97, 0.02, -0.04, 0.01, 1.05),
+            Matrix::<3>::identity(),
+            Matrix::<3>::new(0.8, 0.3, 0.0, -0.2, 1.1, 0.1, 0.0, 0.05, 0.9),
+            Matrix::<3>::new(1.3, 0.0, 0.0, 0.0, 0.9, 0.0, 0.0, 0.0, 0.85),
+        ];
+        let lf: LaneMatrix<3> = std::array::from_fn(|r| {
+            std::array::from_fn(|c| std::array::from_fn(|l| fs[l % fs.len()][(r, c)]))
+        });
+        let j = std::array::from_fn(|l| det(&fs[l % fs.len()]));
+        let g = lanes::splat(m.shear_modulus as Real);
+        let k = lanes::splat(m.bulk_modulus as Real);
+        let p = NeoHookean::first_piola_lanes::<3>(g, k, &lf, j);
+        for l in 0..WIDTH {
+            let f = &fs[l % fs.len()];
+            let expected = ConstitutiveModel::<3>::first_piola(&m, f, det(f));
+            for r in 0..3 {
+                for c in 0..3 {
+                    let scale = expected.norm().max(1.0);
+                    assert!(
+                        (p[r][c][l] - expected[(r, c)]).abs() <= 1e-6 * scale,
+                        "lane {l} ({r},{c}): {} vs {}",
+                        p[r][c][l],
+                        expected[(r, c)]
+                    );
+                }
+            }
+        }
     }
 }
