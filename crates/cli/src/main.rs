@@ -368,9 +368,31 @@ fn optimize(a: OptimizeArgs) -> Result<()> {
         pb,
         best: f64::NAN,
         generations: exp.config.generations,
+        evaluations: opts.evaluations_done.clone(),
+        generation_base: 0,
+        candidates: 0,
+        generation: 0,
     };
-    let summary = magevo_run::optimize(&exp, &executor, &opts, &mut progress)
-        .with_context(|| format!("run {}", a.out.display()))?;
+    // The bar's prefix shows evaluations finishing inside a generation; a ticker keeps it fresh.
+    let ticking = Arc::new(AtomicBool::new(true));
+    let ticker = {
+        let (pb, evals, ticking) = (
+            progress.pb.clone(),
+            opts.evaluations_done.clone(),
+            ticking.clone(),
+        );
+        std::thread::spawn(move || {
+            while ticking.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(500));
+                pb.set_prefix(format!("{} evals", evals.load(Ordering::Relaxed)));
+                pb.tick();
+            }
+        })
+    };
+    let summary = magevo_run::optimize(&exp, &executor, &opts, &mut progress);
+    ticking.store(false, Ordering::Relaxed);
+    let _ = ticker.join();
+    let summary = summary.with_context(|| format!("run {}", a.out.display()))?;
     progress.pb.finish_and_clear();
     let best = summary
         .best
