@@ -285,7 +285,7 @@ impl<const D: usize> Simulation<D> {
         self.grid.fit(self.bounds.0, self.bounds.1);
         transfer::particle_to_grid(&ctx, &self.particles, &self.materials, &mut self.grid)?;
         transfer::update_grid(&ctx, &mut self.grid);
-        self.bounds = transfer::grid_to_particle(&ctx, &mut self.particles, &self.grid)?;
+        self.bounds = transfer::grid_to_particle(&ctx, &mut self.particles, &mut self.grid)?;
         self.step += 1;
         Ok(())
     }
