@@ -312,7 +312,7 @@ impl RunObserver for Progress {
     }
     fn on_generation_start(&mut self, generation: u64, candidates: usize) {
         self.pb.set_message(format!(
-            "gen {generation}: {candidates} evaluations, best so far {:.4}",
+            "gen {generation}: evaluating {candidates}, best so far {:.4}",
             self.best
         ));
     }
@@ -368,12 +368,8 @@ fn optimize(a: OptimizeArgs) -> Result<()> {
         pb,
         best: f64::NAN,
         generations: exp.config.generations,
-        evaluations: opts.evaluations_done.clone(),
-        generation_base: 0,
-        candidates: 0,
-        generation: 0,
     };
-    // The bar's prefix shows evaluations finishing inside a generation; a ticker keeps it fresh.
+    // The bar's prefix counts evaluations as they finish inside a generation; a ticker refreshes it.
     let ticking = Arc::new(AtomicBool::new(true));
     let ticker = {
         let (pb, evals, ticking) = (
