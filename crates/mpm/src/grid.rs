@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::math::{Real, Vector};
+use crate::transfer::Weights;
 
 /// Number of nodes in the quadratic B-spline stencil of one particle: 3^D.
 pub const fn stencil_len(d: usize) -> usize {
@@ -49,6 +50,11 @@ pub struct Grid<const D: usize> {
     /// Scratch for particle-to-grid: each particle's momentum vectors, see
     /// [`crate::transfer::ParticleMomentum`].
     pub(crate) momenta: Vec<[Node; 4]>,
+    /// Each particle's stencil weights at its current position, written by grid-to-particle for
+    /// the next step (so the weights are computed once per step, not once per pass).
+    pub(crate) weights: Vec<Weights<D>>,
+    /// True while `weights` belongs to the particles' current positions.
+    pub(crate) weights_valid: bool,
 }
 
 impl<const D: usize> Default for Grid<D> {
@@ -60,6 +66,8 @@ impl<const D: usize> Default for Grid<D> {
             stencil: [0; 27],
             nodes: Vec::new(),
             momenta: Vec::new(),
+            weights: Vec::new(),
+            weights_valid: false,
         }
     }
 }

@@ -394,11 +394,19 @@ pub(crate) fn particle_to_grid<const D: usize>(
     materials: &[Material],
     grid: &mut Grid<D>,
 ) -> Result<(), SimError> {
+    let n = particles.len();
+    if !grid.weights_valid || grid.weights.len() != n {
+        // First step (or after a restore): no grid-to-particle has left the weights yet.
+        grid.weights.clear();
+        grid.weights
+            .extend(particles.x.iter().map(|x| weights(x, ctx.inv_dx)));
+        grid.weights_valid = true;
+    }
     let mut momenta = std::mem::take(&mut grid.momenta);
-    momenta.resize(particles.len(), [[0.0; 4]; 4]);
-    let result = particle_momenta(ctx, particles, materials, &mut momenta);
+    momenta.resize(n, [[0.0; 4]; 4]);
+    let result = particle_momenta(ctx, particles, materials, &grid.weights, &mut momenta);
     if result.is_ok() {
-        scatter(ctx, particles, &momenta, grid);
+        scatter(&momenta, grid);
     }
     grid.momenta = momenta;
     result
@@ -418,13 +426,14 @@ fn particle_momenta<const D: usize>(
     ctx: &StepContext<D>,
     particles: &ParticleSet<D>,
     materials: &[Material],
+    wts: &[Weights<D>],
     out: &mut [ParticleMomentum],
 ) -> Result<(), SimError> {
     use lanes::{LaneMatrix, WIDTH};
     let stress_scale = -4.0 / (ctx.dx * ctx.dx) * ctx.dt;
     let n = particles.len();
-    let (xs, vs, cs, fs) = (
-        &particles.x[..n],
+    let (wts, vs, cs, fs) = (
+        &wts[..n],
         &particles.v[..n],
         &particles.c[..n],
         &particles.f[..n],
@@ -465,7 +474,7 @@ fn particle_momenta<const D: usize>(
         let j = lanes::det(&f);
         if !neo || !j.iter().all(|&j| j > 0.0) {
             for q in p..p + used {
-                out[q] = particle_momentum(ctx, particles, materials, q)?;
+                out[q] = particle_momentum(ctx, particles, materials, &wts[q], q)?;
             }
             p += used;
             continue;
@@ -481,9 +490,7 @@ fn particle_momenta<const D: usize>(
             for d in 0..D {
                 br[d][l] = rem[i][d];
                 v[d][l] = vs[i][d];
-                // The fractional position, exactly as `weights` computes it in the scatter.
-                let xs = xs[i][d] * ctx.inv_dx;
-                fxdx[d][l] = (xs - floor_i64(xs - 0.5) as f64) as Real * ctx.dx;
+                fxdx[d][l] = wts[i].fx[d] * ctx.dx;
             }
             mass[l] = masses[i];
             vscale[l] = stress_scale * volumes[i];
@@ -553,6 +560,7 @@ fn particle_momentum<const D: usize>(
     ctx: &StepContext<D>,
     particles: &ParticleSet<D>,
     materials: &[Material],
+    wts: &Weights<D>,
     p: usize,
 ) -> Result<ParticleMomentum, SimError> {
     let stress_scale = -4.0 / (ctx.dx * ctx.dx) * ctx.dt;
@@ -581,10 +589,7 @@ fn particle_momentum<const D: usize>(
         + hard_magnetic::stress_times_ft(&ctx.b_over_mu0, f, &particles.remanence[p]);
     let mass = particles.mass[p];
     let affine = stress_ft * (stress_scale * particles.volume[p]) + particles.c[p] * mass;
-    let fx = Vector::<D>::from_fn(|d, _| {
-        let xs = particles.x[p][d] * ctx.inv_dx;
-        (xs - floor_i64(xs - 0.5) as f64) as Real
-    });
+    let fx = wts.fx;
     // A node at offset o receives w·(m·v + A·(o − fx)·dx): fold the −fx part into the
     // particle's momentum once, and add dx·o_d·A[:, d] axis by axis inside the loop nest.
     let q = pad4(&(particles.v[p] * mass - affine * (fx * ctx.dx)), mass);
@@ -600,21 +605,16 @@ fn particle_momentum<const D: usize>(
 
 /// Adds each particle's momentum and mass to its stencil nodes (the second half of P2G).
 #[inline(never)]
-fn scatter<const D: usize>(
-    ctx: &StepContext<D>,
-    particles: &ParticleSet<D>,
-    momenta: &[ParticleMomentum],
-    grid: &mut Grid<D>,
-) {
+fn scatter<const D: usize>(momenta: &[ParticleMomentum], grid: &mut Grid<D>) {
     let nk = third_axis_len(D);
     let (s0, s1) = (grid.strides[0], grid.strides[1]);
     let span = 2 * s0 + 2 * s1 + nk;
     let count = grid.len();
     let nodes = &mut grid.nodes[..count];
-    let n = particles.len();
-    let (xs, momenta) = (&particles.x[..n], &momenta[..n]);
+    let n = momenta.len();
+    let (all_wts, momenta) = (&grid.weights[..n], &momenta[..n]);
     for p in 0..n {
-        let wts = weights(&xs[p], ctx.inv_dx);
+        let wts = &all_wts[p];
         let [q, c0, c1, c2] = momenta[p].map(|v| V4::load(&v));
         let wk = third_axis_weights(&wts.w);
         let block = stencil_block_mut(nodes, grid_index(&wts.base, &grid.lo, &grid.strides), span);
@@ -711,12 +711,21 @@ pub(crate) fn update_grid<const D: usize>(ctx: &StepContext<D>, grid: &mut Grid<
 pub(crate) fn grid_to_particle<const D: usize>(
     ctx: &StepContext<D>,
     particles: &mut ParticleSet<D>,
-    grid: &Grid<D>,
+    grid: &mut Grid<D>,
 ) -> Result<([i64; D], [i64; D]), SimError> {
     let nk = third_axis_len(D);
     let (s0, s1) = (grid.strides[0], grid.strides[1]);
     let span = 2 * s0 + 2 * s1 + nk;
-    let nodes = grid.active();
+    let count = grid.len();
+    let (lo_g, strides) = (grid.lo, grid.strides);
+    // Until this pass completes, the weights are partly those of the new positions.
+    grid.weights_valid = false;
+    let Grid {
+        nodes,
+        weights: all_wts,
+        ..
+    } = grid;
+    let nodes = &nodes[..count];
     let c_scale = 4.0 / (ctx.dx * ctx.dx);
     let mut lo = [i64::MAX; D];
     let mut hi = [i64::MIN; D];
@@ -737,10 +746,11 @@ pub(crate) fn grid_to_particle<const D: usize>(
         &mut fs[..n],
         &fixed[..n],
     );
+    let all_wts = &mut all_wts[..n];
     for p in 0..n {
-        let wts = weights(&xs[p], ctx.inv_dx);
+        let wts = all_wts[p];
         let wk = third_axis_weights(&wts.w);
-        let block = stencil_block(nodes, grid.index(&wts.base), span);
+        let block = stencil_block(nodes, grid_index(&wts.base, &lo_g, &strides), span);
         // v_p = Σ w·v_i, and t_d = Σ w·v_i·o_d per axis, summed inside out so each node costs one
         // product and two sums; then B = Σ w·v_i·(o − fx)ᵀ·dx = dx·(t_d − v_p·fx_d) column by column.
         // The o = 0 terms of t_d add nothing and are left out (see `add_offset4`).
@@ -800,7 +810,9 @@ pub(crate) fn grid_to_particle<const D: usize>(
                 quantity: "velocity",
             });
         }
-        let base = stencil_base(x, ctx.inv_dx);
+        let next = weights(x, ctx.inv_dx);
+        let base = next.base;
+        all_wts[p] = next;
         for d in 0..D {
             if base[d] < 0 || base[d] + 2 > ctx.domain_nodes[d] - 1 {
                 return Err(SimError::LeftDomain {
@@ -814,5 +826,6 @@ pub(crate) fn grid_to_particle<const D: usize>(
             hi[d] = hi[d].max(base[d]);
         }
     }
+    grid.weights_valid = true;
     Ok((lo, hi))
 }
