@@ -278,24 +278,6 @@ struct Progress {
     pb: ProgressBar,
     best: f64,
     generations: u64,
-    /// Evaluations finished so far (counted by the executor), and at the start of this generation.
-    evaluations: Arc<std::sync::atomic::AtomicUsize>,
-    generation_base: usize,
-    candidates: usize,
-    generation: u64,
-}
-
-impl Progress {
-    fn refresh(&self) {
-        let done = self
-            .evaluations
-            .load(Ordering::Relaxed)
-            .saturating_sub(self.generation_base);
-        self.pb.set_message(format!(
-            "gen {}: {done}/{} evaluated, best so far {:.4}",
-            self.generation, self.candidates, self.best
-        ));
-    }
 }
 
 impl RunObserver for Progress {
