@@ -1,0 +1,308 @@
+//! `magevo optimize` end to end on a tiny budget: every file of the run directory (SPEC §9), the
+//! GA, a test function with a target, `report` from the files alone, `verify`, and `simulate
+//! --design best.toml`.
+
+mod common;
+use common::*;
+use std::path::{Path, PathBuf};
+
+const TINY: [&str; 8] = [
+    "--generations",
+    "2",
+    "--popsize",
+    "4",
+    "--set",
+    "scenario.duration_s=0.01",
+    "--workers",
+    "2",
+];
+
+/// Runs a tiny optimization into DIR/name and returns the run directory.
+fn tiny_run(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    let out = dir.join(name);
+    let mut args = vec!["optimize", "-q"];
+    args.extend_from_slice(&TINY);
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--out", s(&out)]);
+    run_ok(dir, &args);
+    out
+}
+
+fn read_jsonl(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("bad line {l}: {e}")))
+        .collect()
+}
+
+fn check_run_dir(out: &Path, generations: usize, popsize: usize, dim_design: usize) {
+    for f in [
+        "generations.csv",
+        "evaluations.jsonl",
+        "best.toml",
+        "checkpoint.json",
+        "config.resolved.toml",
+        "run.json",
+    ] {
+        assert_nonempty(&out.join(f));
+    }
+    let g = read_csv(&out.join("generations.csv"));
+    assert_eq!(
+        &g.header[..5],
+        [
+            "generation",
+            "evaluations",
+            "best_mm",
+            "best_so_far_mm",
+            "mean_mm"
+        ]
+    );
+    g.col("wall_s");
+    assert_eq!(g.rows.len(), generations, "{:?}", g.rows);
+    let gens = g.f64s("generation");
+    assert_eq!(gens, (0..generations).map(|i| i as f64).collect::<Vec<_>>());
+    let evals = g.f64s("evaluations");
+    for (i, e) in evals.iter().enumerate() {
+        assert_eq!(*e, ((i + 1) * popsize) as f64, "cumulative evaluations");
+    }
+    let best = g.f64s("best_mm");
+    let so_far = g.f64s("best_so_far_mm");
+    let mean = g.f64s("mean_mm");
+    for i in 0..generations {
+        assert!(best[i] >= mean[i] - 1e-12, "best ≥ mean in generation {i}");
+        let running = best[..=i].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(so_far[i], running, "best_so_far is the running max");
+    }
+    let ev = read_jsonl(&out.join("evaluations.jsonl"));
+    assert_eq!(ev.len(), generations * popsize);
+    for (k, e) in ev.iter().enumerate() {
+        for key in [
+            "generation",
+            "index",
+            "design",
+            "fitness_mm",
+            "termination_reason",
+            "wall_s",
+        ] {
+            assert!(e.get(key).is_some(), "evaluation lacks `{key}`: {e}");
+        }
+        assert_eq!(e["generation"].as_u64().unwrap() as usize, k / popsize);
+        assert_eq!(e["index"].as_u64().unwrap() as usize, k % popsize);
+        assert_eq!(e["design"].as_array().unwrap().len(), dim_design, "{e}");
+    }
+    // The best of the log is the best of generations.csv.
+    let log_best = ev
+        .iter()
+        .filter_map(|e| e["fitness_mm"].as_f64())
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(log_best, *so_far.last().unwrap());
+    let run = read_json(&out.join("run.json"));
+    assert_eq!(run["status"], "finished", "{run:#}");
+    let cp = read_json(&out.join("checkpoint.json"));
+    assert!(cp.is_object());
+}
+
+#[test]
+fn cmaes_end_to_end_and_downstream_commands() {
+    let d = tmp();
+    let out = tiny_run(d.path(), "cma", &[]);
+    check_run_dir(&out, 2, 4, 18);
+    let best_toml = std::fs::read_to_string(out.join("best.toml")).unwrap();
+    assert!(best_toml.contains("magnetization"), "{best_toml}");
+    let cfg = std::fs::read_to_string(out.join("config.resolved.toml")).unwrap();
+    assert!(cfg.contains("algorithm = \"cmaes\""), "{cfg}");
+    assert!(cfg.contains("duration_s = 0.01"), "{cfg}");
+    let run = read_json(&out.join("run.json"));
+    assert_eq!(run["algorithm"], "cmaes");
+    assert!(run["human_mm"].as_f64().is_some(), "{run:#}");
+    // optimize searches in 2D by default (SPEC §9).
+    assert_eq!(run["dim"], 2, "{run:#}");
+
+    // simulate --design best.toml reproduces the best evaluation (same scenario, same design).
+    let sim = d.path().join("sim_best");
+    run_ok(
+        d.path(),
+        &[
+            "simulate",
+            "--dim",
+            "2",
+            "--duration",
+            "0.01",
+            "--design",
+            s(&out.join("best.toml")),
+            "-q",
+            "--out",
+            s(&sim),
+        ],
+    );
+    let sum = read_json(&sim.join("summary.json"));
+    let g = read_csv(&out.join("generations.csv"));
+    let best = *g.f64s("best_so_far_mm").last().unwrap();
+    let f = sum["fitness_mm"].as_f64().unwrap();
+    assert!(
+        (f - best).abs() <= 1e-9 * best.abs().max(1.0),
+        "simulate --design best.toml gives {f}, the run recorded {best}"
+    );
+
+    // report from a copy of the run directory alone.
+    let copy = d.path().join("elsewhere").join("cma_copy");
+    copy_dir(&out, &copy);
+    let rep = d.path().join("rep");
+    run_ok(d.path(), &["report", s(&copy), "--out", s(&rep)]);
+    let html = std::fs::read_to_string(rep.join("report.html")).unwrap();
+    assert!(
+        html.contains("<html") || html.contains("<!DOCTYPE"),
+        "not HTML"
+    );
+    let pngs: Vec<_> = std::fs::read_dir(&rep)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "png"))
+        .collect();
+    assert!(!pngs.is_empty(), "report wrote no PNG");
+    for p in &pngs {
+        assert!(
+            std::fs::read(p).unwrap().starts_with(b"\x89PNG"),
+            "{}",
+            p.display()
+        );
+    }
+
+    // verify in 3D, very short.
+    let o = run_ok(
+        d.path(),
+        &[
+            "verify",
+            s(&out),
+            "--dim",
+            "3",
+            "--top",
+            "1",
+            "--duration",
+            "0.001",
+        ],
+    );
+    let v = read_csv(&out.join("verify").join("verify.csv"));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("rank"));
+    v.col("verify_fitness_mm");
+    v.col("search_fitness_mm");
+    // Rank 1 (the best design) and rank 0 (the human design).
+    let ranks = v.f64s("rank");
+    assert!(ranks.contains(&1.0) && ranks.contains(&0.0), "{ranks:?}");
+    assert!(v.f64s("verify_fitness_mm").iter().all(|f| f.is_finite()));
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let p = e.unwrap().path();
+        let dest = to.join(p.file_name().unwrap());
+        if p.is_dir() {
+            copy_dir(&p, &dest);
+        } else {
+            std::fs::copy(&p, &dest).unwrap();
+        }
+    }
+}
+
+#[test]
+fn ga_end_to_end() {
+    let d = tmp();
+    let out = tiny_run(d.path(), "ga", &["--algorithm", "ga"]);
+    let cfg = std::fs::read_to_string(out.join("config.resolved.toml")).unwrap();
+    assert!(cfg.contains("algorithm = \"ga\""), "{cfg}");
+    assert_nonempty(&out.join("generations.csv"));
+    assert_nonempty(&out.join("best.toml"));
+    let g = read_csv(&out.join("generations.csv"));
+    assert_eq!(g.rows.len(), 2);
+    // The GA re-evaluates only changed individuals, so generation 1 may hold fewer than 4.
+    let ev = read_jsonl(&out.join("evaluations.jsonl"));
+    assert!(ev.len() >= 4 && ev.len() <= 8, "{} evaluations", ev.len());
+    let evals = g.f64s("evaluations");
+    assert_eq!(*evals.last().unwrap() as usize, ev.len());
+    let run = read_json(&out.join("run.json"));
+    assert_eq!(run["algorithm"], "ga");
+    assert_eq!(run["status"], "finished");
+}
+
+#[test]
+fn sphere_with_target_reports_evaluations_to_target() {
+    let d = tmp();
+    let out = d.path().join("sphere");
+    let o = run_ok(
+        d.path(),
+        &[
+            "optimize",
+            "--objective",
+            "sphere:4",
+            "--target",
+            "1e-3",
+            "--generations",
+            "500",
+            "-q",
+            "--out",
+            s(&out),
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("target reached after"),
+        "stdout should report evaluations to target:\n{stdout}"
+    );
+    let run = read_json(&out.join("run.json"));
+    let n = run["evaluations_to_target"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("run.json lacks evaluations_to_target: {run:#}"));
+    assert_eq!(run["stop_reason"], "target", "{run:#}");
+    let g = read_csv(&out.join("generations.csv"));
+    let evals = g.f64s("evaluations");
+    assert_eq!(
+        *evals.last().unwrap() as u64,
+        n,
+        "the run stops at the target"
+    );
+    // Minimisation: best_so_far is at or below the target at the end, above it before.
+    let so_far = g.f64s("best_so_far_mm");
+    assert!(*so_far.last().unwrap() <= 1e-3, "{so_far:?}");
+    assert!(so_far[..so_far.len() - 1].iter().all(|f| *f > 1e-3));
+    assert!(
+        g.rows.len() < 500,
+        "it stopped on the target, not the budget"
+    );
+    assert!(stdout.contains(&n.to_string()), "{stdout}");
+    let ev = read_jsonl(&out.join("evaluations.jsonl"));
+    assert_eq!(ev.len() as u64, n);
+    assert_eq!(ev[0]["design"].as_array().unwrap().len(), 4);
+}
+
+#[test]
+fn bench_prints_json_cases() {
+    let d = tmp();
+    let o = run_ok(d.path(), &["bench", "--scale", "0.01"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("bench output is not JSON: {e}\n{}", text(&o)));
+    let cases = v["cases"].as_array().expect("cases array");
+    assert!(!cases.is_empty());
+    for c in cases {
+        assert!(c["name"].is_string(), "{c}");
+        for k in ["particles", "steps", "threads"] {
+            assert!(c[k].as_u64().is_some_and(|n| n > 0), "{k}: {c}");
+        }
+        for k in ["wall_s", "particle_steps_per_s"] {
+            assert!(c[k].as_f64().is_some_and(|x| x > 0.0), "{k}: {c}");
+        }
+    }
+    let names: Vec<&str> = cases.iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert!(names.iter().any(|n| n.contains("3d")), "{names:?}");
+    assert!(names.iter().any(|n| n.contains("2d")), "{names:?}");
+    assert!(v["cpus"].as_u64().is_some_and(|n| n > 0));
+}
+
+#[test]
+fn bench_rejects_a_bad_scale() {
+    let d = tmp();
+    let err = run_err(d.path(), &["bench", "--scale", "0"]);
+    assert!(err.contains("--scale"), "{err}");
+}
