@@ -361,11 +361,15 @@ fn fresh_state(
     }
     std::fs::create_dir_all(&paths.dir).map_err(RunError::io(&paths.dir))?;
     let x0 = initial_point(exp, problem)?;
+    let bounds = match problem.bounds() {
+        None if exp.config.algorithm == "ga" => problem.fallback_bounds(),
+        b => b,
+    };
     let solver = Solver::new(
         &exp.solver_config(),
         &exp.restart_config(problem.maximize()),
         problem.dimension(),
-        problem.bounds(),
+        bounds,
         x0,
         exp.config.seed,
     )?;

@@ -46,6 +46,10 @@ pub trait Problem: Sync {
     fn dimension(&self) -> usize;
     /// Box bounds, if the search space has them.
     fn bounds(&self) -> Option<Bounds>;
+    /// A box for algorithms that need one (the GA) when the problem itself is unbounded.
+    fn fallback_bounds(&self) -> Option<Bounds> {
+        None
+    }
     /// True when higher fitness is better (robots); the optimizers minimise −fitness then.
     fn maximize(&self) -> bool;
     /// Evaluates one candidate. Never panics on bad input: failures are in the [`Evaluation`].
@@ -129,6 +133,15 @@ impl Problem for RobotProblem {
             .bounds(self.scenario.config.robot.segments)
             .map(|(lower, upper)| Bounds { lower, upper })
     }
+    fn fallback_bounds(&self) -> Option<Bounds> {
+        // Angles are periodic: one full turn covers every direction.
+        let n = self.dimension();
+        let pi = std::f64::consts::PI;
+        Some(Bounds {
+            lower: vec![-pi; n],
+            upper: vec![pi; n],
+        })
+    }
     fn maximize(&self) -> bool {
         true
     }
@@ -181,6 +194,13 @@ impl Problem for TestFunctionProblem {
     }
     fn bounds(&self) -> Option<Bounds> {
         None
+    }
+    fn fallback_bounds(&self) -> Option<Bounds> {
+        // The usual domain of the standard test functions (as in BBOB).
+        Some(Bounds {
+            lower: vec![-5.0; self.n],
+            upper: vec![5.0; self.n],
+        })
     }
     fn maximize(&self) -> bool {
         false
