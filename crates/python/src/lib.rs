@@ -1,0 +1,1061 @@
+//! # magevo-python: the Rust core as the Python module `magevo._core`
+//!
+//! Nothing here is a second implementation: every function calls the same `magevo-run`,
+//! `magevo-scenario`, `magevo-evolve` and `magevo-report` code as the CLI. The Python package
+//! (`python/magevo`) wraps this module in a friendlier API (numpy arrays, keyword overrides,
+//! pycma-style optimizer classes, the Ray executor).
+//!
+//! - Errors become `magevo.MagevoError` carrying the CLI's message (`{:#}` of the same error).
+//! - Long calls (simulate, evaluate, optimize) release the GIL; they run on a helper thread while
+//!   the calling thread waits, so Ctrl-C still stops them cleanly (it sets the cancel flag).
+//! - [`PyExecutor`] is the cluster seam: a `magevo_run::Executor` whose `evaluate` hands each
+//!   generation to a Python callable (the Ray dispatcher), and [`evaluate_resolved`] is what each
+//!   remote task calls.
+
+use magevo_evolve::{Bounds, Optimizer, RestartConfig, Solver, SolverConfig, X0};
+use magevo_run::executor::{evaluate_guarded, Executor, LocalExecutor};
+use magevo_run::optimize::{initial_point, problem_of, RunObserver, RunSummary};
+use magevo_run::problem::{Evaluation, Problem, RobotProblem};
+use magevo_run::{Experiment, ExperimentOverrides, OptimizeOptions, RunError};
+use magevo_scenario::{human_design, NoObserver, RunLimits, Scenario, TrajectoryRow};
+use pyo3::create_exception;
+use pyo3::exceptions::PyException;
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict, PyTuple};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::Duration;
+
+create_exception!(
+    _core,
+    MagevoError,
+    PyException,
+    "An error of magevo; its message is the one the magevo CLI prints after `error: `."
+);
+
+/// The CLI prints `error: {e:#}` of an anyhow error; this is the part after `error: `.
+fn cli_message(e: impl Into<anyhow::Error>) -> String {
+    format!("{:#}", e.into())
+}
+
+fn err(e: impl Into<anyhow::Error>) -> PyErr {
+    MagevoError::new_err(cli_message(e))
+}
+
+fn msg_err(m: impl Into<String>) -> PyErr {
+    MagevoError::new_err(m.into())
+}
+
+/// Runs `f` on a helper thread with the GIL released, checking for Ctrl-C every 100 ms. On
+/// KeyboardInterrupt it sets `cancel`, waits for `f` to wind down (every long job here watches the
+/// flag) and re-raises the interrupt.
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    cancel: &Arc<AtomicBool>,
+    f: impl FnOnce() -> T + Send,
+) -> PyResult<T> {
+    struct Notify<'a>(&'a (Mutex<bool>, Condvar));
+    impl Drop for Notify<'_> {
+        fn drop(&mut self) {
+            *self.0 .0.lock().unwrap_or_else(|p| p.into_inner()) = true;
+            self.0 .1.notify_all();
+        }
+    }
+    let finished = (Mutex::new(false), Condvar::new());
+    let mut interrupted: Option<PyErr> = None;
+    let value = std::thread::scope(|s| {
+        let fin = &finished;
+        let handle = s.spawn(move || {
+            let _notify = Notify(fin);
+            f()
+        });
+        loop {
+            py.detach(|| {
+                let done = fin.0.lock().unwrap_or_else(|p| p.into_inner());
+                if !*done {
+                    let _ = fin.1.wait_timeout(done, Duration::from_millis(100));
+                }
+            });
+            if handle.is_finished() {
+                return handle.join().ok();
+            }
+            if interrupted.is_none() {
+                if let Err(e) = py.check_signals() {
+                    cancel.store(true, Ordering::SeqCst);
+                    interrupted = Some(e);
+                }
+            }
+        }
+    });
+    if let Some(e) = interrupted {
+        return Err(e);
+    }
+    value.ok_or_else(|| msg_err("the job panicked"))
+}
+
+// ------------------------------------------------------------------------------------------------
+// Scenarios
+// ------------------------------------------------------------------------------------------------
+
+/// A validated scenario (the same layering as `magevo simulate`: preset, file, `--set`).
+#[pyclass(name = "Scenario", module = "magevo._core", frozen)]
+#[derive(Clone)]
+struct PyScenario {
+    inner: Scenario,
+}
+
+#[pymethods]
+impl PyScenario {
+    /// Loads a scenario file (None: the built-in walker), under `preset`, with `--set` overrides.
+    #[staticmethod]
+    #[pyo3(signature = (path=None, preset=None, sets=Vec::new()))]
+    fn load(path: Option<PathBuf>, preset: Option<String>, sets: Vec<String>) -> PyResult<Self> {
+        Scenario::load(path.as_deref(), preset.as_deref(), &sets)
+            .map(|inner| Self { inner })
+            .map_err(err)
+    }
+
+    /// Parses the text of a scenario file (`source` names it in error messages).
+    #[staticmethod]
+    #[pyo3(signature = (text, source="<string>".to_string(), preset=None, sets=Vec::new()))]
+    fn from_toml(
+        text: &str,
+        source: String,
+        preset: Option<String>,
+        sets: Vec<String>,
+    ) -> PyResult<Self> {
+        let table = magevo_scenario::overrides::parse_table(text, &source).map_err(err)?;
+        Scenario::from_layers(table, preset.as_deref(), &sets, &source)
+            .map(|inner| Self { inner })
+            .map_err(err)
+    }
+
+    /// The resolved scenario as TOML (loads back to the same scenario).
+    fn to_toml(&self) -> String {
+        self.inner.to_toml()
+    }
+
+    /// Writes the resolved scenario file (atomically).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        magevo_report::files::atomic_write(&path, self.inner.to_toml().as_bytes())
+            .map_err(|e| msg_err(format!("{}: {e}", path.display())))
+    }
+
+    /// The configuration as JSON.
+    fn config_json(&self) -> String {
+        serde_json::to_string(&self.inner.config).expect("a scenario serializes")
+    }
+
+    #[getter]
+    fn source(&self) -> String {
+        self.inner.source.clone()
+    }
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.config.name.clone()
+    }
+    #[getter]
+    fn dim(&self) -> usize {
+        self.inner.config.dim
+    }
+    #[getter]
+    fn segments(&self) -> usize {
+        self.inner.config.robot.segments
+    }
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.dt()
+    }
+    #[getter]
+    fn total_steps(&self) -> u64 {
+        self.inner.total_steps()
+    }
+    /// The scenario's own magnetization (per segment (y, z)).
+    #[getter]
+    fn magnetization(&self) -> Vec<[f64; 2]> {
+        self.inner.config.robot.magnetization.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Scenario({:?}, {}D, {} segments, source={:?})",
+            self.inner.config.name,
+            self.inner.config.dim,
+            self.inner.config.robot.segments,
+            self.inner.source
+        )
+    }
+}
+
+/// The human design of Hu et al. (per segment (y, z)).
+#[pyfunction(name = "human_design")]
+fn py_human_design() -> Vec<[f64; 2]> {
+    human_design()
+}
+
+/// Reads a `--design` argument exactly as `magevo simulate --design` does: "human", a design
+/// file, or comma-separated values. Returns (magnetization, label).
+#[pyfunction]
+fn parse_design_arg(arg: &str, segments: usize) -> PyResult<(Vec<[f64; 2]>, String)> {
+    magevo_run::simulate::parse_design(arg, segments).map_err(err)
+}
+
+/// Packs a trajectory as (segments, bytes of rows × (1 + 3·segments) little-endian f64: t_s, then
+/// x, y, z per segment).
+fn trajectory_bytes(rows: &[TrajectoryRow]) -> (usize, Vec<u8>) {
+    let segments = rows.first().map(|r| r.segments_mm.len()).unwrap_or(0);
+    let mut out = Vec::with_capacity(rows.len() * (1 + 3 * segments) * 8);
+    for r in rows {
+        out.extend_from_slice(&r.t_s.to_le_bytes());
+        for p in &r.segments_mm {
+            for v in p {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    (segments, out)
+}
+
+fn trajectory_from_bytes(segments: usize, b: &[u8]) -> PyResult<Vec<TrajectoryRow>> {
+    let width = (1 + 3 * segments) * 8;
+    if width == 8 && !b.is_empty() || b.len() % width != 0 {
+        return Err(msg_err("a trajectory of the wrong size came back"));
+    }
+    let f = |i: usize| f64::from_le_bytes(b[i..i + 8].try_into().expect("8 bytes"));
+    Ok(b.chunks(width)
+        .enumerate()
+        .map(|(k, _)| {
+            let base = k * width;
+            TrajectoryRow {
+                t_s: f(base),
+                segments_mm: (0..segments)
+                    .map(|s| {
+                        let o = base + 8 + s * 24;
+                        [f(o), f(o + 8), f(o + 16)]
+                    })
+                    .collect(),
+            }
+        })
+        .collect())
+}
+
+/// Simulates one robot. With `out`, writes the same files as `magevo simulate --out`.
+/// Returns (summary JSON, segments, trajectory bytes, files written, notes).
+#[pyfunction]
+#[pyo3(signature = (scenario, magnetization, design_label, out=None, animation_every=None, vtk_every=None, field_plot=false))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn simulate<'py>(
+    py: Python<'py>,
+    scenario: &PyScenario,
+    magnetization: Vec<[f64; 2]>,
+    design_label: String,
+    out: Option<PathBuf>,
+    animation_every: Option<u64>,
+    vtk_every: Option<u64>,
+    field_plot: bool,
+) -> PyResult<(String, usize, Bound<'py, PyBytes>, Vec<String>, Vec<String>)> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    let s = &scenario.inner;
+    let m = &magnetization;
+    let c = &cancel;
+    let result = interruptible(py, &cancel, move || -> Result<_, RunError> {
+        match out {
+            Some(out) => {
+                let opts = magevo_run::simulate::SimulateOptions {
+                    out,
+                    animation_every,
+                    vtk_every,
+                    field_plot,
+                    design_label: design_label.clone(),
+                };
+                let r = magevo_run::simulate::simulate(
+                    s,
+                    m,
+                    &opts,
+                    c,
+                    &mut |_, _| {},
+                    &mut |_, _, _| {},
+                )?;
+                let summary = magevo_run::simulate::summary_json(s, m, &r.outcome, &design_label);
+                let files = r.files.iter().map(|p| p.display().to_string()).collect();
+                Ok((summary, r.outcome.trajectory, files, r.notes))
+            }
+            None => {
+                let limits = RunLimits {
+                    wall_timeout: None,
+                    cancel: Some(c),
+                };
+                let o = s.simulate(m, limits, &mut NoObserver)?;
+                let summary = magevo_run::simulate::summary_json(s, m, &o, &design_label);
+                Ok((summary, o.trajectory, Vec::new(), Vec::new()))
+            }
+        }
+    })?;
+    let (summary, traj, files, notes) = result.map_err(err)?;
+    let (segments, bytes) = trajectory_bytes(&traj);
+    Ok((
+        summary.to_string(),
+        segments,
+        PyBytes::new(py, &bytes),
+        files,
+        notes,
+    ))
+}
+
+// ------------------------------------------------------------------------------------------------
+// Experiments and evaluations
+// ------------------------------------------------------------------------------------------------
+
+/// A resolved experiment (the same layering as `magevo optimize`).
+#[pyclass(name = "Experiment", module = "magevo._core", frozen)]
+#[derive(Clone)]
+struct PyExperiment {
+    inner: Experiment,
+}
+
+/// An evaluation as a plain tuple that pickles exactly (NaN and infinities included):
+/// (fitness, distance_mm, reason, terminated_early, error, wall_s, segments, trajectory bytes|None).
+fn eval_to_py<'py>(py: Python<'py>, e: &Evaluation) -> PyResult<Bound<'py, PyTuple>> {
+    let (segments, traj) = match &e.trajectory {
+        Some(t) => {
+            let (s, b) = trajectory_bytes(t);
+            (s, Some(PyBytes::new(py, &b)))
+        }
+        None => (0, None),
+    };
+    (
+        e.fitness,
+        e.distance_mm,
+        e.reason.clone(),
+        e.terminated_early,
+        e.error.clone(),
+        e.wall_s,
+        segments,
+        traj,
+    )
+        .into_pyobject(py)
+}
+
+type WireTuple = (
+    f64,
+    f64,
+    String,
+    bool,
+    Option<String>,
+    f64,
+    usize,
+    Option<Vec<u8>>,
+);
+
+fn eval_from_py(obj: &Bound<'_, PyAny>) -> PyResult<Evaluation> {
+    let (fitness, distance_mm, reason, terminated_early, error, wall_s, segments, traj): WireTuple =
+        obj.extract()?;
+    Ok(Evaluation {
+        fitness,
+        distance_mm,
+        reason,
+        terminated_early,
+        error,
+        wall_s,
+        trajectory: match traj {
+            Some(b) => Some(trajectory_from_bytes(segments, &b)?),
+            None => None,
+        },
+    })
+}
+
+/// Evaluates the human design whatever the candidate (it is not in every encoding); the run
+/// directory's reference line.
+struct HumanReference(RobotProblem);
+
+impl Problem for HumanReference {
+    fn dimension(&self) -> usize {
+        0
+    }
+    fn bounds(&self) -> Option<Bounds> {
+        None
+    }
+    fn maximize(&self) -> bool {
+        true
+    }
+    fn evaluate(&self, _x: &[f64], cancel: &AtomicBool) -> Evaluation {
+        self.0.simulate_design(&human_design(), cancel)
+    }
+}
+
+fn human_problem(exp: &Experiment) -> PyResult<HumanReference> {
+    let scenario = exp
+        .scenario
+        .clone()
+        .ok_or_else(|| msg_err("the human design needs a robot experiment"))?;
+    Ok(HumanReference(RobotProblem {
+        scenario,
+        encoding: exp.config.encoding.clone(),
+        timeout: Duration::from_secs_f64(exp.config.eval_timeout_s),
+    }))
+}
+
+#[pymethods]
+impl PyExperiment {
+    /// Loads an experiment file (None: the built-in study) as `magevo optimize` does.
+    #[staticmethod]
+    #[pyo3(signature = (path=None, preset=None, algorithm=None, seed=None, generations=None, popsize=None, objective=None, target=None, workers=None, sets=Vec::new()))]
+    #[allow(clippy::too_many_arguments)]
+    fn load(
+        path: Option<PathBuf>,
+        preset: Option<String>,
+        algorithm: Option<String>,
+        seed: Option<u64>,
+        generations: Option<u64>,
+        popsize: Option<usize>,
+        objective: Option<String>,
+        target: Option<f64>,
+        workers: Option<usize>,
+        sets: Vec<String>,
+    ) -> PyResult<Self> {
+        let o = ExperimentOverrides {
+            algorithm,
+            seed,
+            generations,
+            popsize,
+            objective,
+            target,
+            workers,
+            sets,
+        };
+        Experiment::load(path.as_deref(), preset.as_deref(), &o)
+            .map(|inner| Self { inner })
+            .map_err(err)
+    }
+
+    /// Parses the text of a `config.resolved.toml`.
+    #[staticmethod]
+    #[pyo3(signature = (text, source="<string>".to_string()))]
+    fn from_resolved(text: &str, source: String) -> PyResult<Self> {
+        Experiment::parse_resolved(text, &source)
+            .map(|inner| Self { inner })
+            .map_err(err)
+    }
+
+    /// Reads a `config.resolved.toml` file.
+    #[staticmethod]
+    fn load_resolved(path: PathBuf) -> PyResult<Self> {
+        Experiment::load_resolved(&path)
+            .map(|inner| Self { inner })
+            .map_err(err)
+    }
+
+    /// The experiment a run directory holds (what `--resume` continues).
+    #[staticmethod]
+    fn of_run(dir: PathBuf) -> PyResult<Self> {
+        magevo_run::optimize::resolved_experiment(&dir)
+            .map(|inner| Self { inner })
+            .map_err(err)
+    }
+
+    /// A copy with another generation budget (what `--resume --generations N` does).
+    fn with_generations(&self, generations: u64) -> Self {
+        let mut inner = self.inner.clone();
+        inner.config.generations = generations;
+        Self { inner }
+    }
+
+    /// The resolved experiment as TOML (`config.resolved.toml`).
+    fn to_toml(&self) -> String {
+        self.inner.to_toml()
+    }
+
+    /// Writes the resolved experiment (atomically).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        magevo_report::files::atomic_write(&path, self.inner.to_toml().as_bytes())
+            .map_err(|e| msg_err(format!("{}: {e}", path.display())))
+    }
+
+    /// The configuration as JSON.
+    fn config_json(&self) -> String {
+        serde_json::to_string(&self.inner.config).expect("an experiment serializes")
+    }
+
+    #[getter]
+    fn label(&self) -> String {
+        self.inner.label()
+    }
+    #[getter]
+    fn source(&self) -> String {
+        self.inner.source.clone()
+    }
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.inner.config.seed
+    }
+    #[getter]
+    fn generations(&self) -> u64 {
+        self.inner.config.generations
+    }
+    #[getter]
+    fn popsize(&self) -> usize {
+        self.inner.config.popsize
+    }
+    #[getter]
+    fn algorithm(&self) -> String {
+        self.inner.config.algorithm.clone()
+    }
+    #[getter]
+    fn workers(&self) -> usize {
+        self.inner.config.workers
+    }
+    #[getter]
+    fn scenario(&self) -> Option<PyScenario> {
+        self.inner
+            .scenario
+            .clone()
+            .map(|inner| PyScenario { inner })
+    }
+    /// Number of reals in a design vector.
+    #[getter]
+    fn dimension(&self) -> PyResult<usize> {
+        Ok(problem_of(&self.inner).map_err(err)?.dimension())
+    }
+    /// (lower, upper), or None.
+    #[getter]
+    fn bounds(&self) -> PyResult<Option<(Vec<f64>, Vec<f64>)>> {
+        Ok(problem_of(&self.inner)
+            .map_err(err)?
+            .bounds()
+            .map(|b| (b.lower, b.upper)))
+    }
+    /// True when higher fitness is better (robots).
+    #[getter]
+    fn maximize(&self) -> PyResult<bool> {
+        Ok(problem_of(&self.inner).map_err(err)?.maximize())
+    }
+
+    /// Decodes a design vector into per-segment (y, z) magnetizations (robots only).
+    fn decode(&self, x: Vec<f64>) -> PyResult<Vec<[f64; 2]>> {
+        let s = self
+            .inner
+            .scenario
+            .as_ref()
+            .ok_or_else(|| msg_err("a test-function experiment has no design to decode"))?;
+        self.inner
+            .config
+            .encoding
+            .decode(&x, s.config.robot.segments)
+            .map_err(msg_err)
+    }
+
+    /// Evaluates one design vector (the run's problem, panics caught). Returns the wire tuple.
+    fn evaluate<'py>(&self, py: Python<'py>, x: Vec<f64>) -> PyResult<Bound<'py, PyTuple>> {
+        let problem = problem_of(&self.inner).map_err(err)?;
+        let cancel = Arc::new(AtomicBool::new(false));
+        let p = problem.as_ref();
+        let c = &cancel;
+        let e = interruptible(py, &cancel, move || evaluate_guarded(p, &x, c))?;
+        eval_to_py(py, &e)
+    }
+
+    /// Evaluates the human design in this experiment's scenario.
+    fn evaluate_human<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let problem = human_problem(&self.inner)?;
+        let cancel = Arc::new(AtomicBool::new(false));
+        let p = &problem;
+        let c = &cancel;
+        let e = interruptible(py, &cancel, move || evaluate_guarded(p, &[], c))?;
+        eval_to_py(py, &e)
+    }
+
+    /// Evaluates many vectors on the local executor (`workers` threads, 0 = one per core), in
+    /// order. Returns a list of wire tuples.
+    #[pyo3(signature = (xs, workers=0))]
+    fn evaluate_many<'py>(
+        &self,
+        py: Python<'py>,
+        xs: Vec<Vec<f64>>,
+        workers: usize,
+    ) -> PyResult<Vec<Bound<'py, PyTuple>>> {
+        let problem = problem_of(&self.inner).map_err(err)?;
+        let executor = LocalExecutor::new(workers).map_err(msg_err)?;
+        let cancel = Arc::new(AtomicBool::new(false));
+        let (p, c, ex, xs_ref) = (problem.as_ref(), &cancel, &executor, &xs);
+        let done = AtomicUsize::new(0);
+        let d = &done;
+        let results = interruptible(py, &cancel, move || ex.evaluate(p, xs_ref, c, d))?;
+        results.iter().map(|e| eval_to_py(py, e)).collect()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Experiment({:?}, seed={}, generations={}, popsize={}, source={:?})",
+            self.inner.label(),
+            self.inner.config.seed,
+            self.inner.config.generations,
+            self.inner.config.popsize,
+            self.inner.source
+        )
+    }
+}
+
+/// The last resolved experiment a worker process parsed (a generation's tasks share one).
+static RESOLVED: Mutex<Option<(String, Arc<Experiment>)>> = Mutex::new(None);
+
+/// What a remote task calls: evaluates `x` in the experiment given by the text of its
+/// `config.resolved.toml`. `mode` is "design" (the run's problem) or "human" (the human design,
+/// the run directory's reference). Returns the wire tuple. The GIL is released while it runs.
+#[pyfunction]
+fn evaluate_resolved<'py>(
+    py: Python<'py>,
+    resolved: &str,
+    mode: &str,
+    x: Vec<f64>,
+) -> PyResult<Bound<'py, PyTuple>> {
+    let exp = {
+        let mut cache = RESOLVED.lock().unwrap_or_else(|p| p.into_inner());
+        match cache.as_ref() {
+            Some((text, exp)) if text == resolved => exp.clone(),
+            _ => {
+                let exp = Arc::new(
+                    Experiment::parse_resolved(resolved, "config.resolved.toml").map_err(err)?,
+                );
+                *cache = Some((resolved.to_string(), exp.clone()));
+                exp
+            }
+        }
+    };
+    let problem: Box<dyn Problem> = match mode {
+        "design" => problem_of(&exp).map_err(err)?,
+        "human" => Box::new(human_problem(&exp)?),
+        other => return Err(msg_err(format!("unknown evaluation mode {other:?}"))),
+    };
+    let p = problem.as_ref();
+    let e = py.detach(move || evaluate_guarded(p, &x, &AtomicBool::new(false)));
+    eval_to_py(py, &e)
+}
+
+// ------------------------------------------------------------------------------------------------
+// Optimization runs
+// ------------------------------------------------------------------------------------------------
+
+/// A cancel flag a Python dispatcher can poll (`is_set()`).
+#[pyclass(name = "CancelFlag", module = "magevo._core", frozen)]
+struct CancelFlag(Arc<AtomicBool>);
+
+#[pymethods]
+impl CancelFlag {
+    fn is_set(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+    fn set(&self) {
+        self.0.store(true, Ordering::SeqCst)
+    }
+}
+
+/// An executor whose `evaluate` calls a Python callable
+/// `dispatch(mode, candidates, cancel_flag) -> list of wire tuples in candidate order` (the Ray
+/// dispatcher), or None when it saw the cancel flag (the generation is dropped, the run stops
+/// resumably). A dispatch that raises stops the run resumably (as Ctrl-C does) and the error is
+/// raised once the run directory is consistent.
+pub struct PyExecutor {
+    dispatch: Py<PyAny>,
+    workers: usize,
+    cancel: Arc<AtomicBool>,
+    error: Mutex<Option<PyErr>>,
+}
+
+fn placeholder(msg: &str) -> Evaluation {
+    Evaluation {
+        fitness: f64::NAN,
+        distance_mm: 0.0,
+        reason: "cancelled".into(),
+        terminated_early: true,
+        error: Some(msg.to_string()),
+        wall_s: 0.0,
+        trajectory: None,
+    }
+}
+
+impl Executor for PyExecutor {
+    fn evaluate(
+        &self,
+        problem: &dyn Problem,
+        candidates: &[Vec<f64>],
+        cancel: &AtomicBool,
+        done: &AtomicUsize,
+    ) -> Vec<Evaluation> {
+        let failed = |cancel: &AtomicBool| {
+            cancel.store(true, Ordering::SeqCst);
+            self.cancel.store(true, Ordering::SeqCst);
+            candidates
+                .iter()
+                .map(|_| placeholder("the cluster executor failed"))
+                .collect()
+        };
+        if self.error.lock().map(|e| e.is_some()).unwrap_or(true) {
+            return failed(cancel);
+        }
+        let human = problem.dimension() == 0 && candidates.iter().all(|c| c.is_empty());
+        let mode = if human { "human" } else { "design" };
+        let result: PyResult<Option<Vec<Evaluation>>> = Python::attach(|py| {
+            let flag = Py::new(py, CancelFlag(self.cancel.clone()))?;
+            let list = self
+                .dispatch
+                .call1(py, (mode, candidates.to_vec(), flag))?
+                .into_bound(py);
+            if list.is_none() {
+                // The dispatcher saw the cancel flag and dropped the generation.
+                return Ok(None);
+            }
+            let mut out = Vec::with_capacity(candidates.len());
+            for item in list.try_iter()? {
+                out.push(eval_from_py(&item?)?);
+            }
+            if out.len() != candidates.len() {
+                return Err(msg_err(format!(
+                    "the dispatcher returned {} results for {} candidates",
+                    out.len(),
+                    candidates.len()
+                )));
+            }
+            Ok(Some(out))
+        });
+        match result {
+            Ok(Some(v)) => {
+                done.fetch_add(v.len(), Ordering::Relaxed);
+                v
+            }
+            Ok(None) => {
+                cancel.store(true, Ordering::SeqCst);
+                candidates
+                    .iter()
+                    .map(|_| placeholder("cancelled"))
+                    .collect()
+            }
+            Err(e) => {
+                if let Ok(mut slot) = self.error.lock() {
+                    slot.get_or_insert(e);
+                }
+                failed(cancel)
+            }
+        }
+    }
+    fn workers(&self) -> usize {
+        self.workers
+    }
+}
+
+/// Forwards progress to a Python callable `progress(event, data)`: ("start", (label, seed,
+/// generations_done, workers, human_mm)) and ("generation", dict of the generations.csv row).
+struct PyProgress(Option<Py<PyAny>>);
+
+impl PyProgress {
+    fn send(&self, f: impl for<'py> FnOnce(Python<'py>) -> PyResult<(String, Bound<'py, PyAny>)>) {
+        if let Some(cb) = &self.0 {
+            Python::attach(|py| {
+                let r = f(py).and_then(|(event, data)| cb.call1(py, (event, data)));
+                if let Err(e) = r {
+                    e.print(py);
+                }
+            });
+        }
+    }
+}
+
+impl RunObserver for PyProgress {
+    fn on_start(&mut self, info: &magevo_report::files::RunInfo, done: u64, workers: usize) {
+        let (label, seed, human) = (info.label.clone(), info.seed, info.human_mm);
+        self.send(move |py| {
+            let data = (label, seed, done, workers, human).into_pyobject(py)?;
+            Ok(("start".to_string(), data.into_any()))
+        });
+    }
+    fn on_generation(&mut self, row: &magevo_report::files::GenerationRow) {
+        let row = row.clone();
+        self.send(move |py| {
+            let d = PyDict::new(py);
+            d.set_item("generation", row.generation)?;
+            d.set_item("evaluations", row.evaluations)?;
+            d.set_item("best_mm", row.best_mm)?;
+            d.set_item("best_so_far_mm", row.best_so_far_mm)?;
+            d.set_item("mean_mm", row.mean_mm)?;
+            d.set_item("sigma", row.sigma)?;
+            d.set_item("restart", row.restart)?;
+            d.set_item("failures", row.failures)?;
+            d.set_item("wall_s", row.wall_s)?;
+            Ok(("generation".to_string(), d.into_any()))
+        });
+    }
+}
+
+fn summary_dict<'py>(py: Python<'py>, s: &RunSummary) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("stop", s.stop.name())?;
+    d.set_item("resumable", s.stop.resumable())?;
+    d.set_item("generations", s.generations)?;
+    d.set_item("evaluations", s.evaluations)?;
+    d.set_item("failures", s.failures)?;
+    match &s.best {
+        Some(b) => {
+            let best = PyDict::new(py);
+            best.set_item("fitness", b.fitness)?;
+            best.set_item("x", b.x.clone())?;
+            best.set_item("generation", b.generation)?;
+            best.set_item("index", b.index)?;
+            d.set_item("best", best)?;
+        }
+        None => d.set_item("best", py.None())?,
+    }
+    d.set_item("evaluations_to_target", s.evaluations_to_target)?;
+    d.set_item("wall_s", s.wall_s)?;
+    Ok(d)
+}
+
+/// Runs (or resumes) one optimization into `out`, exactly as `magevo optimize` does. With
+/// `dispatch`, each generation's evaluations go to that Python callable (see [`PyExecutor`]);
+/// without, to the local executor with `workers` threads (default: the experiment's).
+/// For a resume, pass the run's own experiment (`Experiment.of_run`). Returns the run summary.
+#[pyfunction]
+#[pyo3(signature = (experiment, out, resume=false, workers=None, max_wall_s=None, dispatch=None, dispatch_workers=1, progress=None))]
+#[allow(clippy::too_many_arguments)]
+fn optimize<'py>(
+    py: Python<'py>,
+    experiment: &PyExperiment,
+    out: PathBuf,
+    resume: bool,
+    workers: Option<usize>,
+    max_wall_s: Option<f64>,
+    dispatch: Option<Py<PyAny>>,
+    dispatch_workers: usize,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let exp = &experiment.inner;
+    let opts = OptimizeOptions {
+        out: out.clone(),
+        resume,
+        cancel: Arc::new(AtomicBool::new(false)),
+        evaluations_done: Default::default(),
+        max_wall: match max_wall_s {
+            Some(s) if s.is_finite() && s >= 0.0 => Some(Duration::from_secs_f64(s)),
+            Some(s) => return Err(msg_err(format!("max_wall_s must be >= 0 s, got {s}"))),
+            None => None,
+        },
+    };
+    let remote = dispatch.map(|d| PyExecutor {
+        dispatch: d,
+        workers: dispatch_workers.max(1),
+        cancel: opts.cancel.clone(),
+        error: Mutex::new(None),
+    });
+    let local = match remote {
+        Some(_) => None,
+        None => Some(LocalExecutor::new(workers.unwrap_or(exp.config.workers)).map_err(msg_err)?),
+    };
+    let ex: &(dyn Executor + Sync) = match (&remote, &local) {
+        (Some(r), _) => r,
+        (None, Some(l)) => l,
+        (None, None) => unreachable!("one executor is set"),
+    };
+    let o = &opts;
+    let result = interruptible(py, &opts.cancel, move || {
+        let mut observer = PyProgress(progress);
+        magevo_run::optimize(exp, ex, o, &mut observer)
+    })?;
+    let summary = result.map_err(|e| {
+        msg_err(cli_message(
+            anyhow::Error::from(e).context(format!("run {}", out.display())),
+        ))
+    })?;
+    // A dispatcher failure stopped the run resumably: report it now that the files are consistent.
+    if let Some(r) = &remote {
+        if let Some(e) = r.error.lock().ok().and_then(|mut s| s.take()) {
+            return Err(e);
+        }
+    }
+    summary_dict(py, &summary)
+}
+
+// ------------------------------------------------------------------------------------------------
+// Optimizers (ask/tell)
+// ------------------------------------------------------------------------------------------------
+
+/// Any magevo optimizer (CMA-ES, GA, with restarts) driven by ask/tell. Minimises.
+#[pyclass(name = "Solver", module = "magevo._core")]
+struct PySolver {
+    inner: Solver,
+}
+
+fn report_dict<'py>(
+    py: Python<'py>,
+    r: &magevo_evolve::GenerationReport,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("generation", r.generation)?;
+    d.set_item("evaluations", r.evaluations)?;
+    d.set_item("best", r.best)?;
+    d.set_item("best_x", r.best_x.clone())?;
+    d.set_item("mean", r.mean)?;
+    d.set_item("best_so_far", r.best_so_far)?;
+    d.set_item("best_so_far_x", r.best_so_far_x.clone())?;
+    d.set_item("sigma", r.sigma)?;
+    d.set_item("restart", r.restart)?;
+    d.set_item("restarted", r.restarted)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl PySolver {
+    /// `config_json`: a SolverConfig as JSON (`{"algorithm": "cmaes", ...CmaEsOptions}` or
+    /// `{"algorithm": "ga", ...GaOptions}`); `restart_json`: a RestartConfig
+    /// (`{"strategy": "ipop", ...}`) or None; `x0`: a point, or None for uniform in the bounds.
+    #[new]
+    #[pyo3(signature = (config_json, dim, x0=None, lower=None, upper=None, seed=1, restart_json=None))]
+    fn new(
+        config_json: &str,
+        dim: usize,
+        x0: Option<Vec<f64>>,
+        lower: Option<Vec<f64>>,
+        upper: Option<Vec<f64>>,
+        seed: u64,
+        restart_json: Option<&str>,
+    ) -> PyResult<Self> {
+        let config: SolverConfig = serde_json::from_str(config_json)
+            .map_err(|e| msg_err(format!("optimizer options: {e}")))?;
+        let restart: RestartConfig = match restart_json {
+            Some(r) => {
+                serde_json::from_str(r).map_err(|e| msg_err(format!("restart options: {e}")))?
+            }
+            None => RestartConfig::None,
+        };
+        let bounds = match (lower, upper) {
+            (Some(l), Some(u)) => Some(Bounds::new(l, u).map_err(err)?),
+            (None, None) => None,
+            _ => return Err(msg_err("give both lower and upper bounds, or neither")),
+        };
+        let x0 = match x0 {
+            Some(x) => X0::Point(x),
+            None => X0::UniformInBounds,
+        };
+        Solver::new(&config, &restart, dim, bounds, x0, seed)
+            .map(|inner| Self { inner })
+            .map_err(|e| msg_err(format!("optimizer: {e}")))
+    }
+
+    /// The solver a run of `experiment` starts with (same options, x0, bounds and seed).
+    #[staticmethod]
+    fn from_experiment(experiment: &PyExperiment) -> PyResult<Self> {
+        let exp = &experiment.inner;
+        let problem = problem_of(exp).map_err(err)?;
+        let x0 = initial_point(exp, problem.as_ref()).map_err(err)?;
+        Solver::new(
+            &exp.solver_config(),
+            &exp.restart_config(problem.maximize()),
+            problem.dimension(),
+            problem.bounds(),
+            x0,
+            exp.config.seed,
+        )
+        .map(|inner| Self { inner })
+        .map_err(|e| err(RunError::from(e)))
+    }
+
+    /// The pending generation: (generation number, candidates). Idempotent until `tell`.
+    fn ask(&mut self) -> PyResult<(u64, Vec<Vec<f64>>)> {
+        let a = self
+            .inner
+            .ask()
+            .map_err(|e| msg_err(format!("optimizer: {e}")))?;
+        Ok((a.generation, a.candidates))
+    }
+
+    /// Fitness values (to minimise) of the pending generation, in ask order.
+    fn tell<'py>(
+        &mut self,
+        py: Python<'py>,
+        generation: u64,
+        fitness: Vec<f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let r = self
+            .inner
+            .tell(generation, &fitness)
+            .map_err(|e| msg_err(format!("optimizer: {e}")))?;
+        report_dict(py, &r)
+    }
+
+    /// (pycma name, description) once the optimizer wants to stop, else None.
+    fn termination(&self) -> Option<(String, String)> {
+        self.inner
+            .termination()
+            .map(|r| (r.pycma_name().to_string(), format!("{r:?}")))
+    }
+
+    /// (x, f) of the best so far, or None.
+    fn best(&self) -> Option<(Vec<f64>, f64)> {
+        self.inner.best().map(|(x, f)| (x.to_vec(), f))
+    }
+
+    #[getter]
+    fn generation(&self) -> u64 {
+        self.inner.generation()
+    }
+    #[getter]
+    fn evaluations(&self) -> u64 {
+        self.inner.evaluations()
+    }
+    /// The whole state as JSON (a checkpoint; `from_json` continues bit for bit).
+    fn to_json(&self) -> String {
+        self.inner.to_json()
+    }
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        Solver::from_json(text)
+            .map(|inner| Self { inner })
+            .map_err(|e| msg_err(format!("optimizer state: {e}")))
+    }
+}
+
+// ------------------------------------------------------------------------------------------------
+// Design files
+// ------------------------------------------------------------------------------------------------
+
+/// Reads a design file (best.toml) as JSON of its fields.
+#[pyfunction]
+fn read_design(path: PathBuf) -> PyResult<String> {
+    let d = magevo_report::files::read_design(&path).map_err(err)?;
+    Ok(serde_json::to_string(&d).expect("a design serializes"))
+}
+
+/// Parses the text of a design file (`path` names it in errors) as JSON of its fields.
+#[pyfunction]
+#[pyo3(signature = (text, path="<string>".to_string()))]
+fn parse_design(text: &str, path: String) -> PyResult<String> {
+    let d = magevo_report::files::parse_design(Path::new(&path), text).map_err(err)?;
+    Ok(serde_json::to_string(&d).expect("a design serializes"))
+}
+
+/// Writes a design file from JSON of its fields (fitness_mm, encoding, vector, magnetization,
+/// source), in the CLI's format.
+#[pyfunction]
+fn write_design(path: PathBuf, design_json: &str) -> PyResult<()> {
+    let d: magevo_report::files::DesignFile =
+        serde_json::from_str(design_json).map_err(|e| msg_err(format!("design: {e}")))?;
+    magevo_report::files::write_design(&path, &d).map_err(err)
+}
+
+/// The `magevo._core` extension module.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("MagevoError", m.py().get_type::<MagevoError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<PyScenario>()?;
+    m.add_class::<PyExperiment>()?;
+    m.add_class::<PySolver>()?;
+    m.add_class::<CancelFlag>()?;
+    m.add_function(wrap_pyfunction!(py_human_design, m)?)?;
+    m.add_function(wrap_pyfunction!(parse_design_arg, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_resolved, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize, m)?)?;
+    m.add_function(wrap_pyfunction!(read_design, m)?)?;
+    m.add_function(wrap_pyfunction!(parse_design, m)?)?;
+    m.add_function(wrap_pyfunction!(write_design, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,120 @@
+"""`python -m magevo optimize ...`: the CLI's `optimize` with a choice of executor.
+
+    python -m magevo optimize EXPERIMENT.toml --executor ray [--address ADDR] [CLI flags...]
+
+The flags, the run directory, the printed summary and the error messages are the `magevo optimize`
+ones; `--executor ray` evaluates each generation as Ray tasks (one CPU each) on the cluster at
+`--address` (default: a new local one; "auto": the one `ray start` made on this machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from . import api
+from ._core import MagevoError
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m magevo", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    o = sub.add_parser("optimize", help="optimize a design (as `magevo optimize`)")
+    o.add_argument("experiment", nargs="?", help="an experiment file (default: the built-in study)")
+    o.add_argument("--algorithm", help="cmaes or ga")
+    o.add_argument("--seed", type=int, help="master seed")
+    o.add_argument("--generations", type=int, help="generations")
+    o.add_argument("--popsize", type=int, help="candidates per generation")
+    o.add_argument("--preset", help="thesis (default) or thesis-code")
+    o.add_argument("--objective", help="a test function instead of a robot: NAME:N")
+    o.add_argument("--target", type=float, help="stop when the best fitness reaches this")
+    o.add_argument("--workers", type=int, help="local executor: parallel evaluations (0 = one per core)")
+    o.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any experiment key by its dotted path")
+    o.add_argument("--out", default="out/optimize", help="the run directory")
+    o.add_argument("--resume", action="store_true", help="continue the run in --out")
+    o.add_argument("--max-wall", type=float, metavar="S", help="stop (resumably) after S seconds")
+    o.add_argument("--executor", choices=["local", "ray"], default="local",
+                   help="where evaluations run (default: local threads)")
+    o.add_argument("--address", help="Ray cluster address (default: a new local cluster)")
+    o.add_argument("--max-retries", type=int, default=3,
+                   help="Ray: retries of a task whose worker died (default 3)")
+    o.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
+    return p
+
+
+def _fmt(v) -> str:
+    return "none" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.4f}"
+
+
+def optimize(a) -> int:
+    if a.resume and (a.experiment or a.seed is not None or a.algorithm or a.sets):
+        print(
+            f"note: --resume uses {a.out}/config.resolved.toml; other settings are ignored "
+            "(except --generations)",
+            file=sys.stderr,
+        )
+
+    def progress(event, data):
+        if a.quiet:
+            return
+        if event == "start":
+            label, seed, done, workers, human = data
+            if human is not None:
+                print(f"human design: {human:.4f}", file=sys.stderr)
+            print(f"{label} seed {seed} on {workers} workers ({a.executor})", file=sys.stderr)
+        elif event == "generation":
+            print(
+                f"gen {data['generation']}: {data['evaluations']} evaluations, best "
+                f"{data['best_mm']:.4f}, best so far {data['best_so_far_mm']:.4f}",
+                file=sys.stderr,
+            )
+
+    load = {}
+    if not a.resume:
+        load = dict(
+            preset=a.preset, algorithm=a.algorithm, seed=a.seed, popsize=a.popsize,
+            objective=a.objective, target=a.target, workers=a.workers, sets=a.sets,
+        )
+    load["generations"] = a.generations
+    try:
+        s = api.optimize(
+            None if a.resume else a.experiment,
+            a.out,
+            executor=a.executor,
+            address=a.address,
+            resume=a.resume,
+            workers=a.workers,
+            max_wall=a.max_wall,
+            max_retries=a.max_retries,
+            progress=progress,
+            **load,
+        )
+    except MagevoError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        print(f"resume with: python -m magevo optimize --out {a.out} --resume")
+        return 130
+    best = _fmt(s["best"]["fitness"]) if s["best"] else "none"
+    print(
+        f"{s['stop']}: {s['generations']} generations, {s['evaluations']} evaluations "
+        f"({s['failures']} failed), best {best}, {s['wall_s']:.1f} s wall"
+    )
+    if s["evaluations_to_target"] is not None:
+        print(f"target reached after {s['evaluations_to_target']} evaluations")
+    if s["resumable"]:
+        print(f"resume with: python -m magevo optimize --out {a.out} --resume")
+    if s["stop"] == "cancelled":
+        return 130
+    print(f"wrote {a.out}")
+    return 0
+
+
+def main(argv=None) -> int:
+    a = _parser().parse_args(argv)
+    if a.command == "optimize":
+        return optimize(a)
+    return 2

@@ -1,0 +1,60 @@
+"""The Ray executor: each generation's evaluations as Ray tasks of one CPU each.
+
+The optimization loop stays in the driver (the Rust `magevo_run::optimize`, with its run directory
+and checkpoint); its executor calls `RayDispatcher.__call__` once per generation. Every task calls
+the compiled core in its worker (`_core.evaluate_resolved`) with the run's resolved experiment,
+which is put into the object store once per run. Results come back in candidate order, so a run
+on Ray writes the same files as one on the local executor. A task whose worker dies is retried
+(`max_retries`), so a lost worker or node costs a retry, not the run.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Optional
+
+import ray
+
+from . import _core
+
+
+@ray.remote(num_cpus=1)
+def _evaluate_task(resolved: str, mode: str, x: list):
+    return _core.evaluate_resolved(resolved, mode, x)
+
+
+def connect(address: Optional[str] = None) -> None:
+    """Connects to the Ray cluster at `address` ("auto": the one `ray start` made on this
+    machine; None: RAY_ADDRESS, or else a new local one), unless already connected."""
+    if ray.is_initialized():
+        return
+    ray.init(address=address, log_to_driver=False, configure_logging=False)
+
+
+class RayDispatcher:
+    """Dispatches a generation as Ray tasks and gathers the results in candidate order."""
+
+    def __init__(self, resolved_toml: str, max_retries: int = 3, poll_s: float = 0.2):
+        self._resolved = ray.put(resolved_toml)
+        self._task = _evaluate_task.options(max_retries=max_retries, retry_exceptions=False)
+        self._poll_s = poll_s
+        #: (candidates, seconds from the first submission to the last result) per call.
+        self.timings: list = []
+
+    def workers(self) -> int:
+        """The cluster's CPUs (one evaluation runs on each)."""
+        return max(1, int(ray.cluster_resources().get("CPU", 1)))
+
+    def __call__(self, mode: str, candidates: list, cancel=None):
+        start = time.perf_counter()
+        refs = [self._task.remote(self._resolved, mode, x) for x in candidates]
+        pending = list(refs)
+        while pending:
+            _, pending = ray.wait(pending, num_returns=len(pending), timeout=self._poll_s)
+            if pending and cancel is not None and cancel.is_set():
+                for r in pending:
+                    ray.cancel(r)
+                return None
+        results = ray.get(refs)
+        self.timings.append((len(candidates), time.perf_counter() - start))
+        return results
