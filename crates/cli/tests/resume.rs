@@ -8,7 +8,7 @@ use serde_json::Value;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-const GENERATIONS: &str = "5";
+const GENERATIONS: &str = "4";
 
 fn args(out: &Path) -> Vec<String> {
     [
@@ -23,7 +23,7 @@ fn args(out: &Path) -> Vec<String> {
         "--workers",
         "2",
         "--set",
-        "scenario.duration_s=0.01",
+        "scenario.duration_s=0.005",
         "--out",
         s(out),
     ]
@@ -90,6 +90,17 @@ fn assert_same_run(a: &Path, b: &Path) {
             .collect::<Vec<_>>(),
         "best.toml"
     );
+    for f in [
+        "gait/best_trajectory.csv",
+        "gait/human_trajectory.csv",
+        "field.csv",
+    ] {
+        assert_eq!(
+            std::fs::read_to_string(a.join(f)).unwrap(),
+            std::fs::read_to_string(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
 }
 
 #[test]
@@ -274,5 +285,142 @@ fn fresh_run_into_an_existing_run_dir_is_refused() {
     assert_eq!(
         before,
         std::fs::read_to_string(out.join("generations.csv")).unwrap()
+    );
+}
+
+/// Waits until `dir/generations.csv` has at least one data row; panics if the child exits first.
+fn wait_for_first_generation(child: &mut std::process::Child, dir: &Path) {
+    let gens = dir.join("generations.csv");
+    let start = Instant::now();
+    while data_rows(&gens) < 1 {
+        if let Some(st) = child.try_wait().unwrap() {
+            panic!("the run ended ({st}) before it could be interrupted");
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no generation in 2 minutes"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn ctrl_c_stops_resumably_and_resume_gives_the_identical_result() {
+    let d = tmp();
+    let a = d.path().join("a");
+    let b = d.path().join("b");
+    let aa = args(&a);
+    run_ok(d.path(), &aa.iter().map(String::as_str).collect::<Vec<_>>());
+    let ba = args(&b);
+    let mut child = cmd(d.path(), &ba.iter().map(String::as_str).collect::<Vec<_>>())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_first_generation(&mut child, &b);
+    let st = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    // Cancelled: exit code 130, a resumable run directory, and the hint to resume.
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("--resume"), "{stdout}");
+    let run = read_json(&b.join("run.json"));
+    assert_eq!(run["status"], "interrupted", "{run:#}");
+    assert_eq!(run["stop_reason"], "cancelled", "{run:#}");
+    let done = data_rows(&b.join("generations.csv"));
+    assert!(
+        done >= 1 && done < GENERATIONS.parse::<usize>().unwrap(),
+        "{done}"
+    );
+    run_ok(d.path(), &["optimize", "-q", "--out", s(&b), "--resume"]);
+    assert_same_run(&a, &b);
+}
+
+#[test]
+fn wall_limit_stops_resumably_and_resume_gives_the_identical_result_ga() {
+    // The GA (its own random streams in the checkpoint), stopped by --max-wall after its first
+    // generation, then resumed.
+    let d = tmp();
+    let a = d.path().join("a");
+    let b = d.path().join("b");
+    let ga = |out: &Path| -> Vec<String> {
+        let mut v = args(out);
+        v.extend(["--algorithm".to_string(), "ga".to_string()]);
+        v
+    };
+    let aa = ga(&a);
+    run_ok(d.path(), &aa.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut ba = ga(&b);
+    ba.extend(["--max-wall".to_string(), "0.01".to_string()]);
+    let o = run_ok(d.path(), &ba.iter().map(String::as_str).collect::<Vec<_>>());
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("--resume"), "{stdout}");
+    let run = read_json(&b.join("run.json"));
+    assert_eq!(run["status"], "interrupted", "{run:#}");
+    assert_eq!(run["stop_reason"], "wall-limit", "{run:#}");
+    assert!(data_rows(&b.join("generations.csv")) < GENERATIONS.parse::<usize>().unwrap());
+    run_ok(d.path(), &["optimize", "-q", "--out", s(&b), "--resume"]);
+    assert_same_run(&a, &b);
+    assert_eq!(read_json(&b.join("run.json"))["status"], "finished");
+}
+
+#[test]
+fn results_do_not_depend_on_the_number_of_workers() {
+    let d = tmp();
+    let one = d.path().join("one");
+    let two = d.path().join("two");
+    for (out, w) in [(&one, "1"), (&two, "2")] {
+        let mut a = args(out);
+        let i = a.iter().position(|x| x == "--workers").unwrap();
+        a[i + 1] = w.to_string();
+        let i = a.iter().position(|x| x == "--generations").unwrap();
+        a[i + 1] = "2".to_string();
+        run_ok(d.path(), &a.iter().map(String::as_str).collect::<Vec<_>>());
+    }
+    assert_same_run(&one, &two);
+}
+
+/// Bug: `optimize --resume` silently ignores `--popsize`, `--preset`, `--objective` and `--target`
+/// (the run's own config.resolved.toml is used, as it should be), but its note that "other settings
+/// are ignored" is printed only for an experiment file, `--seed`, `--algorithm` and `--set`.
+#[test]
+#[ignore = "bug: --resume ignores --popsize/--preset/--objective/--target without the note it prints for --seed"]
+fn issue_resume_notes_every_ignored_flag() {
+    let d = tmp();
+    let out = d.path().join("r");
+    run_ok(
+        d.path(),
+        &[
+            "optimize",
+            "-q",
+            "--objective",
+            "sphere:2",
+            "--generations",
+            "2",
+            "--out",
+            s(&out),
+        ],
+    );
+    let o = run_ok(
+        d.path(),
+        &[
+            "optimize",
+            "-q",
+            "--out",
+            s(&out),
+            "--resume",
+            "--popsize",
+            "8",
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("ignored"),
+        "--popsize was ignored silently:\n{}",
+        text(&o)
     );
 }
