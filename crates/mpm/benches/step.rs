@@ -1,1 +1,93 @@
-fn main() {}
+//! One step of the walker-sized block (the `walker_throughput` example's bodies) in 2D and 3D.
+//!
+//! `cargo bench -p magevo-mpm --bench step`; the throughput is reported in particle-steps per second
+//! (criterion's "elements"). The block falls under gravity in a uniform field while the benchmark
+//! steps it, so every iteration is a real step of a live simulation.
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use magevo_mpm::*;
+use std::time::Duration;
+
+fn block<const D: usize>(n_per_axis: [usize; D], lo: [f64; D], size: [f64; D]) -> ParticleSet<D> {
+    let mut ps = ParticleSet::new();
+    let total: usize = n_per_axis.iter().product();
+    let vol = size.iter().product::<f64>() / total as f64;
+    for k in 0..total {
+        let mut r = k;
+        let mut x = Position::<D>::zeros();
+        for d in (0..D).rev() {
+            let i = r % n_per_axis[d];
+            r /= n_per_axis[d];
+            x[d] = lo[d] + (i as f64 + 0.5) * size[d] / n_per_axis[d] as f64;
+        }
+        let mut br = Vector::<D>::zeros();
+        br[D - 1] = 0.0778;
+        ps.push(ParticleInit {
+            position: x,
+            velocity: Vector::zeros(),
+            volume: vol as Real,
+            density: 1860.0,
+            remanence: br,
+            material: 0,
+            fixed: false,
+            group: 0,
+        });
+    }
+    ps
+}
+
+fn simulation<const D: usize>(ps: ParticleSet<D>) -> Simulation<D> {
+    let mut gravity = vec![0.0; D];
+    gravity[D - 1] = -9.81;
+    let params = SimParams {
+        dx: 1e-4,
+        domain_nodes: vec![250; D],
+        dt: 7e-7,
+        gravity,
+        damping: 180.0,
+        boundary: Boundary::default(),
+        fixed_regions: vec![],
+        max_cfl: 0.5,
+    };
+    let mat = Material::NeoHookean(NeoHookean::new(28166.0, 20.0 * 28166.0));
+    Simulation::new(params, vec![mat], ps).unwrap()
+}
+
+fn bench_step<const D: usize>(c: &mut Criterion, name: &str, ps: ParticleSet<D>) {
+    let n = ps.len() as u64;
+    let mut sim = simulation(ps);
+    let mut field = Vector::<D>::zeros();
+    field[0] = -0.005;
+    for _ in 0..20 {
+        sim.step(&field).unwrap();
+    }
+    let mut group = c.benchmark_group("step");
+    group.throughput(Throughput::Elements(n));
+    group.bench_function(name, |b| b.iter(|| sim.step(&field).unwrap()));
+    group.finish();
+}
+
+fn step(c: &mut Criterion) {
+    bench_step::<3>(
+        c,
+        "3d_walker_block_10260",
+        block(
+            [15, 76, 9],
+            [3.0e-3, 3.8e-3, 1.74e-3],
+            [1.5e-3, 3.7e-3, 0.185e-3],
+        ),
+    );
+    bench_step::<2>(
+        c,
+        "2d_walker_block_684",
+        block([76, 9], [3.8e-3, 1.74e-3], [3.7e-3, 0.185e-3]),
+    );
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    targets = step
+}
+criterion_main!(benches);

@@ -51,15 +51,37 @@ pub fn stencil_base<const D: usize>(x: &Position<D>, inv_dx: f64) -> [i64; D] {
 /// Weights of the particle at `x`.
 #[inline(always)]
 pub fn weights<const D: usize>(x: &Position<D>, inv_dx: f64) -> Weights<D> {
+    // Axis by axis in separate loops over small arrays, so that LLVM runs each loop on all axes
+    // at once (SSE2: two f64 or four f32 lanes).
+    let mut xs = [0.0f64; D];
+    let mut v = [0.0f64; D];
+    for d in 0..D {
+        xs[d] = x[d] * inv_dx;
+        v[d] = xs[d] - 0.5;
+    }
     let mut base = [0i64; D];
+    if v.iter().all(|v| v.abs() < 1e9) {
+        // The common case: a 32-bit truncation is exact, and vectorizes.
+        let mut t = [0i32; D];
+        for d in 0..D {
+            // SAFETY: |v| < 1e9 (so not NaN) fits an i32.
+            t[d] = unsafe { v[d].to_int_unchecked::<i32>() };
+        }
+        for d in 0..D {
+            base[d] = (t[d] - ((t[d] as f64) > v[d]) as i32) as i64;
+        }
+    } else {
+        for d in 0..D {
+            base[d] = floor_i64(v[d]);
+        }
+    }
     let mut fx = Vector::<D>::zeros();
+    for d in 0..D {
+        fx[d] = (xs[d] - base[d] as f64) as Real;
+    }
     let mut w = [[0.0 as Real; 3]; D];
     for d in 0..D {
-        let xs = x[d] * inv_dx;
-        let b = floor_i64(xs - 0.5);
-        base[d] = b;
-        let f = (xs - b as f64) as Real;
-        fx[d] = f;
+        let f = fx[d];
         w[d][0] = 0.5 * (1.5 - f) * (1.5 - f);
         w[d][1] = 0.75 - (f - 1.0) * (f - 1.0);
         w[d][2] = 0.5 * (f - 0.5) * (f - 0.5);
@@ -366,6 +388,18 @@ const fn third_axis_len(d: usize) -> usize {
     }
 }
 
+/// The strides of the stencil's first two axes. The last axis is contiguous, so in 2D the second
+/// stride is the constant 1 (which saves the loops a register per row).
+#[inline(always)]
+fn stencil_strides<const D: usize>(grid: &Grid<D>) -> (usize, usize) {
+    debug_assert!(grid.strides[D - 1] == 1 || grid.is_empty());
+    if D == 2 {
+        (grid.strides[0], 1)
+    } else {
+        (grid.strides[0], grid.strides[1])
+    }
+}
+
 /// The nodes of the stencil whose base node has linear index `origin`, as one slice running from
 /// the base node to the stencil's last node (offset `2·s0 + 2·s1 + nk − 1`).
 ///
@@ -607,7 +641,7 @@ fn particle_momentum<const D: usize>(
 #[inline(never)]
 fn scatter<const D: usize>(momenta: &[ParticleMomentum], grid: &mut Grid<D>) {
     let nk = third_axis_len(D);
-    let (s0, s1) = (grid.strides[0], grid.strides[1]);
+    let (s0, s1) = stencil_strides(grid);
     let span = 2 * s0 + 2 * s1 + nk;
     let count = grid.len();
     let nodes = &mut grid.nodes[..count];
@@ -714,7 +748,7 @@ pub(crate) fn grid_to_particle<const D: usize>(
     grid: &mut Grid<D>,
 ) -> Result<([i64; D], [i64; D]), SimError> {
     let nk = third_axis_len(D);
-    let (s0, s1) = (grid.strides[0], grid.strides[1]);
+    let (s0, s1) = stencil_strides(grid);
     let span = 2 * s0 + 2 * s1 + nk;
     let count = grid.len();
     let (lo_g, strides) = (grid.lo, grid.strides);
