@@ -436,15 +436,25 @@ pub(crate) fn particle_to_grid<const D: usize>(
             .extend(particles.x.iter().map(|x| weights(x, ctx.inv_dx)));
         grid.weights_valid = true;
     }
+    // Chunks of particles: the momenta of a chunk are scattered while they are still in L1.
     let mut momenta = std::mem::take(&mut grid.momenta);
-    momenta.resize(n, [[0.0; 4]; 4]);
-    let result = particle_momenta(ctx, particles, materials, &grid.weights, &mut momenta);
-    if result.is_ok() {
-        scatter(&momenta, grid);
+    momenta.resize(MOMENTUM_CHUNK, [[0.0; 4]; 4]);
+    let mut result = Ok(());
+    for start in (0..n).step_by(MOMENTUM_CHUNK) {
+        let range = start..n.min(start + MOMENTUM_CHUNK);
+        let out = &mut momenta[..range.len()];
+        result = particle_momenta(ctx, particles, materials, &grid.weights, range.clone(), out);
+        if result.is_err() {
+            break;
+        }
+        scatter(out, range, grid);
     }
     grid.momenta = momenta;
     result
 }
+
+/// Particles per chunk of particle-to-grid (a multiple of [`lanes::WIDTH`]).
+const MOMENTUM_CHUNK: usize = 64;
 
 /// The four node-sized vectors a particle scatters: `[q, c0, c1, c2]`, where the node at stencil
 /// offset o receives w·(q + o₀·c0 + o₁·c1 + o₂·c2) (c2 = 0 in 2D). Lane 3 of q is the mass.
@@ -461,11 +471,12 @@ fn particle_momenta<const D: usize>(
     particles: &ParticleSet<D>,
     materials: &[Material],
     wts: &[Weights<D>],
+    range: std::ops::Range<usize>,
     out: &mut [ParticleMomentum],
 ) -> Result<(), SimError> {
     use lanes::{LaneMatrix, WIDTH};
     let stress_scale = -4.0 / (ctx.dx * ctx.dx) * ctx.dt;
-    let n = particles.len();
+    let n = range.end;
     let (wts, vs, cs, fs) = (
         &wts[..n],
         &particles.v[..n],
@@ -478,9 +489,10 @@ fn particle_momenta<const D: usize>(
         &particles.remanence[..n],
         &particles.material[..n],
     );
-    let out = &mut out[..n];
+    let first = range.start;
+    let out = &mut out[..n - first];
     let bm = ctx.b_over_mu0;
-    let mut p = 0;
+    let mut p = first;
     while p < n {
         let used = (n - p).min(WIDTH);
         let idx: [usize; WIDTH] = std::array::from_fn(|l| p + l.min(used - 1));
@@ -508,7 +520,7 @@ fn particle_momenta<const D: usize>(
         let j = lanes::det(&f);
         if !neo || !j.iter().all(|&j| j > 0.0) {
             for q in p..p + used {
-                out[q] = particle_momentum(ctx, particles, materials, &wts[q], q)?;
+                out[q - first] = particle_momentum(ctx, particles, materials, &wts[q], q)?;
             }
             p += used;
             continue;
@@ -580,7 +592,7 @@ fn particle_momenta<const D: usize>(
                 }
             }
             m[0][MASS] = mass[l];
-            out[p + l] = m;
+            out[p - first + l] = m;
         }
         p += used;
     }
@@ -639,14 +651,18 @@ fn particle_momentum<const D: usize>(
 
 /// Adds each particle's momentum and mass to its stencil nodes (the second half of P2G).
 #[inline(never)]
-fn scatter<const D: usize>(momenta: &[ParticleMomentum], grid: &mut Grid<D>) {
+fn scatter<const D: usize>(
+    momenta: &[ParticleMomentum],
+    range: std::ops::Range<usize>,
+    grid: &mut Grid<D>,
+) {
     let nk = third_axis_len(D);
     let (s0, s1) = stencil_strides(grid);
     let span = 2 * s0 + 2 * s1 + nk;
     let count = grid.len();
     let nodes = &mut grid.nodes[..count];
-    let n = momenta.len();
-    let (all_wts, momenta) = (&grid.weights[..n], &momenta[..n]);
+    let n = range.len();
+    let (all_wts, momenta) = (&grid.weights[range], &momenta[..n]);
     for p in 0..n {
         let wts = &all_wts[p];
         let [q, c0, c1, c2] = momenta[p].map(|v| V4::load(&v));
