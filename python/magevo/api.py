@@ -393,6 +393,8 @@ def optimize(
         if load.get("generations") is not None:
             exp = exp.with_generations(int(load["generations"]))
     else:
+        if workers is not None:
+            load["workers"] = workers
         exp = _experiment(experiment, load)
     if executor == "local":
         return _core.optimize(exp, out, resume, workers, max_wall, None, 1, progress)

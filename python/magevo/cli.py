@@ -75,7 +75,7 @@ def optimize(a) -> int:
     if not a.resume:
         load = dict(
             preset=a.preset, algorithm=a.algorithm, seed=a.seed, popsize=a.popsize,
-            objective=a.objective, target=a.target, workers=a.workers, sets=a.sets,
+            objective=a.objective, target=a.target, sets=a.sets,
         )
     load["generations"] = a.generations
     try:
