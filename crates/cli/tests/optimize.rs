@@ -306,3 +306,58 @@ fn bench_rejects_a_bad_scale() {
     let err = run_err(d.path(), &["bench", "--scale", "0"]);
     assert!(err.contains("--scale"), "{err}");
 }
+
+/// Bug: `--target -1000` is refused by the argument parser ("unexpected argument '-1' found");
+/// a robot's fitness can be negative (penalties are −3 mm·s / t), so a negative target is
+/// meaningful. Only `--target=-1000` works.
+#[test]
+#[ignore = "bug: --target with a negative value is rejected by clap (needs allow_negative_numbers); only --target=-1000 works"]
+fn issue_negative_target() {
+    let d = tmp();
+    let out = d.path().join("t");
+    run_ok(
+        d.path(),
+        &[
+            "optimize",
+            "--objective",
+            "sphere:2",
+            "--generations",
+            "3",
+            "--target",
+            "-1",
+            "-q",
+            "--out",
+            s(&out),
+        ],
+    );
+}
+
+#[test]
+fn robot_target_stops_the_run_when_reached() {
+    // Maximisation: any fitness is ≥ −1e6, so the target is reached in generation 0.
+    let d = tmp();
+    let out = d.path().join("t");
+    let o = run_ok(
+        d.path(),
+        &[
+            "optimize",
+            "--generations",
+            "5",
+            "--popsize",
+            "4",
+            "--workers",
+            "2",
+            "--set",
+            "scenario.duration_s=0.005",
+            "--target=-1e6",
+            "-q",
+            "--out",
+            s(&out),
+        ],
+    );
+    let g = read_csv(&out.join("generations.csv"));
+    assert_eq!(g.rows.len(), 1, "{}", text(&o));
+    let run = read_json(&out.join("run.json"));
+    assert_eq!(run["stop_reason"], "target", "{run:#}");
+    assert_eq!(run["evaluations_to_target"], 4, "{run:#}");
+}
