@@ -181,7 +181,7 @@ fn cmaes_end_to_end_and_downstream_commands() {
             "--top",
             "1",
             "--duration",
-            "0.001",
+            "0.005",
         ],
     );
     let v = read_csv(&out.join("verify").join("verify.csv"));
@@ -192,6 +192,13 @@ fn cmaes_end_to_end_and_downstream_commands() {
     let ranks = v.f64s("rank");
     assert!(ranks.contains(&1.0) && ranks.contains(&0.0), "{ranks:?}");
     assert!(v.f64s("verify_fitness_mm").iter().all(|f| f.is_finite()));
+    // Rank 1 is the run's best, with the fitness the search gave it.
+    let r1 = ranks.iter().position(|r| *r == 1.0).unwrap();
+    assert_eq!(v.f64s("search_fitness_mm")[r1], best);
+    // Its 3D gait has x columns.
+    let t = read_csv(&out.join("verify").join("rank1_trajectory.csv"));
+    t.col("seg0_x_mm");
+    assert_nonempty(&out.join("verify").join("verify.json"));
 }
 
 fn copy_dir(from: &Path, to: &Path) {

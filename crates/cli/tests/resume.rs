@@ -146,6 +146,10 @@ fn kill_and_resume_gives_the_identical_result() {
         run["status"], "running",
         "a killed run cannot have said more: {run:#}"
     );
+    // A killed run's files are readable: the report draws from them.
+    let rep = d.path().join("report_killed");
+    run_ok(d.path(), &["report", s(&b), "--out", s(&rep)]);
+    assert_nonempty(&rep.join("report.html"));
 
     let o = run_ok(d.path(), &["optimize", "-q", "--out", s(&b), "--resume"]);
     assert_same_run(&a, &b);

@@ -374,7 +374,7 @@ fn design_vector_of_wrong_length_is_a_clear_error() {
 #[ignore = "bug: --design -0.5,0.5,... is rejected by clap (needs allow_hyphen_values); only --design=... works"]
 fn issue_design_vector_starting_with_a_negative_value() {
     let d = tmp();
-    let v = vec!["-0.5,0.5"; 9].join(",");
+    let v = ["-0.5,0.5"; 9].join(",");
     let out = d.path().join("neg");
     run_ok(
         d.path(),
@@ -399,7 +399,7 @@ fn issue_design_vector_starting_with_a_negative_value() {
 fn design_vector_starting_with_a_negative_value_with_equals() {
     // The form that works today.
     let d = tmp();
-    let v = format!("--design={}", vec!["-0.5,0.5"; 9].join(","));
+    let v = format!("--design={}", ["-0.5,0.5"; 9].join(","));
     let out = d.path().join("neg");
     run_ok(
         d.path(),
