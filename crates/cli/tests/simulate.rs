@@ -468,3 +468,51 @@ fn issue_animate_with_vtk_does_not_build_a_frame_every_step() {
         "--animate 1 --vtk 2 took {both} s, --animate 1 alone {anim} s"
     );
 }
+
+#[test]
+fn bad_design_file_names_the_file_and_the_key() {
+    let d = tmp();
+    let f = write(
+        d.path(),
+        "bad_design.toml",
+        "encoding = \"components\"\nvector = [1.0]\nmagnetisation = [[0.0, 1.0]]\n",
+    );
+    let err = run_err(
+        d.path(),
+        &[
+            "simulate",
+            "--dim",
+            "2",
+            "--duration",
+            "0.001",
+            "-q",
+            "--design",
+            s(&f),
+            "--out",
+            s(&d.path().join("o")),
+        ],
+    );
+    assert_contains_all(&err, &["bad_design.toml", "magnetization"]);
+    // A design file for another number of segments.
+    let f = write(
+        d.path(),
+        "three.toml",
+        "encoding = \"components\"\nvector = [0.0, 1.0, 0.0, 1.0, 0.0, 1.0]\nmagnetization = [[0.0, 1.0], [0.0, 1.0], [0.0, 1.0]]\n",
+    );
+    let err = run_err(
+        d.path(),
+        &[
+            "simulate",
+            "--dim",
+            "2",
+            "--duration",
+            "0.001",
+            "-q",
+            "--design",
+            s(&f),
+            "--out",
+            s(&d.path().join("o")),
+        ],
+    );
+    assert_contains_all(&err, &["three.toml", "magnetization", "9"]);
+}
