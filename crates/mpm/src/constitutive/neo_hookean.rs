@@ -152,15 +152,20 @@ mod tests {
     use crate::transfer::lanes::WIDTH;
 
     #[test]
+    #[allow(clippy::unnecessary_cast)] // Real is f64 with the `f64` feature
     fn j_minus_two_thirds_is_accurate() {
+        // The f64 reference is exact to f32 precision; with the `f64` feature it is itself off by
+        // a few ulp (−2/3 is not a binary fraction), so the bound is looser there.
+        let tol = if cfg!(feature = "f64") {
+            1e-13
+        } else {
+            3.0 * f32::EPSILON as f64
+        };
         let mut j: Real = 1e-30;
         while j < 1e30 {
             let exact = (j as f64).powf(-2.0 / 3.0);
             let rel = (j_minus_two_thirds(j) as f64 / exact - 1.0).abs();
-            assert!(
-                rel < 3.0 * Real::EPSILON as f64,
-                "J = {j}: relative error {rel:e}"
-            );
+            assert!(rel < tol, "J = {j}: relative error {rel:e}");
             j *= 1.001;
         }
     }
