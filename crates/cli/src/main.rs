@@ -77,7 +77,7 @@ struct SimulateArgs {
     #[arg(long)]
     preset: Option<String>,
     /// human, a design file (best.toml), or comma-separated values y1,z1,y2,z2,...
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     design: Option<String>,
     /// 2 or 3.
     #[arg(long)]
@@ -128,7 +128,7 @@ struct OptimizeArgs {
     #[arg(long)]
     objective: Option<String>,
     /// Stop when the best fitness reaches this value (mm, or f for test functions).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     target: Option<f64>,
     /// Parallel evaluations (0 = one per core).
     #[arg(long)]
@@ -168,9 +168,25 @@ fn main() {
         Command::Bench { scale } => bench(scale),
     };
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", error_text(&e));
         std::process::exit(1);
     }
+}
+
+/// The error and its causes, each cause only if the message before it does not already say it
+/// (the library errors name their cause in their own message).
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let msg = cause.to_string();
+        if !text.contains(&msg) {
+            if !text.is_empty() {
+                text.push_str(": ");
+            }
+            text.push_str(&msg);
+        }
+    }
+    text
 }
 
 fn cancel_flag() -> Arc<AtomicBool> {
@@ -314,9 +330,26 @@ fn optimize(a: OptimizeArgs) -> Result<()> {
         if let Some(g) = a.generations {
             e.config.generations = g;
         }
-        if a.experiment.is_some() || a.seed.is_some() || a.algorithm.is_some() || !a.sets.is_empty()
-        {
-            eprintln!("note: --resume uses {}/config.resolved.toml; other settings are ignored (except --generations)", a.out.display());
+        let ignored: Vec<&str> = [
+            (a.experiment.is_some(), "EXPERIMENT"),
+            (a.algorithm.is_some(), "--algorithm"),
+            (a.seed.is_some(), "--seed"),
+            (a.popsize.is_some(), "--popsize"),
+            (a.preset.is_some(), "--preset"),
+            (a.objective.is_some(), "--objective"),
+            (a.target.is_some(), "--target"),
+            (!a.sets.is_empty(), "--set"),
+        ]
+        .iter()
+        .filter(|(given, _)| *given)
+        .map(|(_, name)| *name)
+        .collect();
+        if !ignored.is_empty() {
+            eprintln!(
+                "note: --resume continues {}/config.resolved.toml; ignored: {}",
+                a.out.display(),
+                ignored.join(", ")
+            );
         }
         e
     } else {

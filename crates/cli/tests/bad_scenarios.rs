@@ -209,7 +209,6 @@ fn toml_syntax_error_names_the_file() {
 /// whole chain with `{:#}`: "nope.toml: cannot read: No such file or directory (os error 2): No
 /// such file or directory (os error 2)".
 #[test]
-#[ignore = "bug: error messages with a cause repeat the cause (Display includes {source} and main prints the chain)"]
 fn issue_error_cause_is_printed_once() {
     let d = tmp();
     let err = run_err(

@@ -318,7 +318,6 @@ fn bench_rejects_a_bad_scale() {
 /// a robot's fitness can be negative (penalties are −3 mm·s / t), so a negative target is
 /// meaningful. Only `--target=-1000` works.
 #[test]
-#[ignore = "bug: --target with a negative value is rejected by clap (needs allow_negative_numbers); only --target=-1000 works"]
 fn issue_negative_target() {
     let d = tmp();
     let out = d.path().join("t");

@@ -392,7 +392,6 @@ fn results_do_not_depend_on_the_number_of_workers() {
 /// (the run's own config.resolved.toml is used, as it should be), but its note that "other settings
 /// are ignored" is printed only for an experiment file, `--seed`, `--algorithm` and `--set`.
 #[test]
-#[ignore = "bug: --resume ignores --popsize/--preset/--objective/--target without the note it prints for --seed"]
 fn issue_resume_notes_every_ignored_flag() {
     let d = tmp();
     let out = d.path().join("r");

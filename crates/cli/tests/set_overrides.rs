@@ -58,7 +58,6 @@ fn set_of_a_key_inside_a_tagged_table_works_with_a_preset_that_names_the_tag() {
 /// modifying it, so SPEC §9's "`--set` overrides any scenario key by its dotted path" does not hold
 /// for these keys unless the tag is given too.
 #[test]
-#[ignore = "bug: --set of one key in [field] or [fitness.height_rule] fails with `missing field program/rule` on the defaults"]
 fn issue_set_one_key_of_the_default_field_and_height_rule() {
     let sum = sim_summary(&["field.frequency_hz=5"], None);
     assert_eq!(sum["field_program"], "thesis");

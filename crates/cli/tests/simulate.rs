@@ -371,7 +371,6 @@ fn design_vector_of_wrong_length_is_a_clear_error() {
 /// ("unexpected argument '-0' found"), because clap takes `-0.5,...` for a flag. Only
 /// `--design=-0.5,...` works. Half of all designs start with a negative y component.
 #[test]
-#[ignore = "bug: --design -0.5,0.5,... is rejected by clap (needs allow_hyphen_values); only --design=... works"]
 fn issue_design_vector_starting_with_a_negative_value() {
     let d = tmp();
     let v = ["-0.5,0.5"; 9].join(",");
@@ -439,34 +438,6 @@ fn frame_interval_of_zero_is_refused() {
         ],
     );
     assert!(err.contains("> 0"), "{err}");
-}
-
-/// Bug (performance): with both `--animate MS` and `--vtk MS`, frames are built every
-/// gcd(animation steps, VTK steps) steps, and the intervals are rounded to steps first, so the gcd
-/// is usually 1: `--animate 1 --vtk 2` is 1429 and 2857 steps, gcd 1, and a full particle frame
-/// (positions, velocities, J, magnetization directions) is built at every step. Measured here: 3D,
-/// 2 ms: 18.4 s with `--animate 1 --vtk 2` against 11.4 s with `--animate 1` alone. Timing-based,
-/// so only indicative on a shared machine.
-#[test]
-#[ignore = "bug: --animate and --vtk together build a frame every step (gcd of rounded step intervals is 1): ~1.6-1.9x slower"]
-fn issue_animate_with_vtk_does_not_build_a_frame_every_step() {
-    let d = tmp();
-    let wall = |extra: &[&str], name: &str| -> f64 {
-        let out = d.path().join(name);
-        let mut a = vec!["simulate", "--dim", "2", "--duration", "0.02", "-q"];
-        a.extend_from_slice(extra);
-        a.extend_from_slice(&["--out", s(&out)]);
-        run_ok(d.path(), &a);
-        read_json(&out.join("summary.json"))["wall_s"]
-            .as_f64()
-            .unwrap()
-    };
-    let both = wall(&["--animate", "1", "--vtk", "2"], "both");
-    let anim = wall(&["--animate", "1"], "anim");
-    assert!(
-        both < 1.3 * anim,
-        "--animate 1 --vtk 2 took {both} s, --animate 1 alone {anim} s"
-    );
 }
 
 #[test]

@@ -209,7 +209,11 @@ impl Experiment {
                     .map(str::to_string)
             })
             .unwrap_or_else(|| "thesis".into());
-        let mut table = preset_experiment(&preset_name)?;
+        // The complete defaults, then the preset, then the file.
+        let mut table =
+            Table::try_from(toml::from_str::<ExperimentConfig>("").expect("the defaults parse"))
+                .expect("the defaults serialize");
+        merge(&mut table, preset_experiment(&preset_name)?);
         merge(&mut table, file_table);
         let mut set = |k: &str, v: toml::Value| {
             table.insert(k.to_string(), v);
@@ -274,7 +278,8 @@ impl Experiment {
         } else {
             let scenario_table = if layer_scenario {
                 // optimize searches in 2D unless told otherwise (the fast mode).
-                let mut t = parse_table("dim = 2", "built-in")?;
+                let mut t = magevo_scenario::default_table();
+                merge(&mut t, parse_table("dim = 2", "built-in")?);
                 merge(&mut t, magevo_scenario::preset_scenario(&config.preset)?);
                 if let Some(f) = &config.scenario_file {
                     let p: PathBuf = base_dir

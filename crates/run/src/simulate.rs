@@ -38,7 +38,6 @@ pub struct SimulateReport {
 }
 
 struct Outputs<'a> {
-    every: Option<u64>,
     anim_every: Option<u64>,
     vtk_every: Option<u64>,
     anim: Option<AnimWriter>,
@@ -49,8 +48,9 @@ struct Outputs<'a> {
 }
 
 impl Observer for Outputs<'_> {
-    fn frame_every(&self) -> Option<u64> {
-        self.every
+    fn wants_frame(&mut self, step: u64) -> bool {
+        let due = |every: Option<u64>| every.is_some_and(|e| step.is_multiple_of(e));
+        (self.anim.is_some() && due(self.anim_every)) || (self.vtk.is_some() && due(self.vtk_every))
     }
     fn on_start(&mut self, cfl: &CflReport, particles: usize, steps: u64) {
         (self.on_start)(cfl, particles, steps);
@@ -134,12 +134,7 @@ pub fn simulate(
         }
         None => None,
     };
-    let every = match (opts.animation_every, opts.vtk_every) {
-        (Some(a), Some(v)) => Some(gcd(a, v)),
-        (a, v) => a.or(v),
-    };
     let mut outputs = Outputs {
-        every,
         anim_every: opts.animation_every,
         vtk_every: opts.vtk_every,
         anim,
@@ -228,14 +223,6 @@ pub fn summary_json(
         "design": design,
         "magnetization": magnetization,
     })
-}
-
-fn gcd(a: u64, b: u64) -> u64 {
-    if b == 0 {
-        a.max(1)
-    } else {
-        gcd(b, a % b)
-    }
 }
 
 /// Reads a `--design` argument: "human", a design file, or comma-separated values

@@ -67,6 +67,11 @@ max_z_mm = 1.840
     overrides::parse_table(text, "preset")
 }
 
+/// The built-in defaults as a TOML table, the lowest layer of every scenario.
+pub fn default_table() -> Table {
+    Table::try_from(ScenarioConfig::default()).expect("the defaults serialize")
+}
+
 /// A validated scenario and where it came from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
@@ -112,10 +117,12 @@ impl Scenario {
         sets: &[String],
         source: &str,
     ) -> Result<Self, ScenarioError> {
-        let mut merged = match preset {
-            Some(p) => preset_scenario(p)?,
-            None => Table::new(),
-        };
+        // Every layer lies over the complete defaults, so `--set field.frequency_hz=5` changes
+        // one key of the default field program instead of replacing the program.
+        let mut merged = default_table();
+        if let Some(p) = preset {
+            overrides::merge(&mut merged, preset_scenario(p)?);
+        }
         overrides::merge(&mut merged, table);
         for s in sets {
             overrides::apply_set(&mut merged, s)?;

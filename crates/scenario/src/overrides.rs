@@ -3,11 +3,26 @@
 use crate::error::ScenarioError;
 use toml::{Table, Value};
 
-/// Recursively merges `top` over `base`: tables merge key by key, anything else is replaced.
+/// True when `key` names the variant of a tagged table (`field.program`, `*.rule`,
+/// `encoding.encoding`, `restart.strategy`, `ga.mutation.kind`): the other keys of such a table
+/// belong to the variant, so changing the tag starts the table afresh.
+fn is_tag(table_name: &str, key: &str) -> bool {
+    matches!(key, "program" | "rule" | "encoding" | "strategy")
+        || (table_name == "mutation" && key == "kind")
+}
+
+/// True when `top` names a different variant than `base` for the table called `name`.
+fn changes_variant(name: &str, base: &Table, top: &Table) -> bool {
+    top.iter()
+        .any(|(k, v)| is_tag(name, k) && base.get(k) != Some(v))
+}
+
+/// Recursively merges `top` over `base`: tables merge key by key (a table whose variant tag
+/// changes is replaced whole), anything else is replaced.
 pub fn merge(base: &mut Table, top: Table) {
     for (k, v) in top {
         match (base.get_mut(&k), v) {
-            (Some(Value::Table(b)), Value::Table(t)) => merge(b, t),
+            (Some(Value::Table(b)), Value::Table(t)) if !changes_variant(&k, b, &t) => merge(b, t),
             (_, v) => {
                 base.insert(k, v);
             }
@@ -47,6 +62,13 @@ pub fn apply_set(table: &mut Table, assignment: &str) -> Result<(), ScenarioErro
         ));
     }
     let parts: Vec<&str> = key.split('.').collect();
+    let last = parts[parts.len() - 1];
+    let parent = if parts.len() > 1 {
+        parts[parts.len() - 2]
+    } else {
+        ""
+    };
+    let value = parse_value(value.trim());
     let mut cur = table;
     for p in &parts[..parts.len() - 1] {
         let entry = cur
@@ -64,10 +86,10 @@ pub fn apply_set(table: &mut Table, assignment: &str) -> Result<(), ScenarioErro
             }
         };
     }
-    cur.insert(
-        parts[parts.len() - 1].to_string(),
-        parse_value(value.trim()),
-    );
+    if is_tag(parent, last) && cur.get(last) != Some(&value) {
+        cur.clear();
+    }
+    cur.insert(last.to_string(), value);
     Ok(())
 }
 
@@ -86,14 +108,29 @@ mod tests {
     #[test]
     fn set_creates_nested_keys_and_parses_values() {
         let mut t = Table::new();
-        apply_set(&mut t, "field.frequency_hz=5").unwrap();
         apply_set(&mut t, "field.program=rotating").unwrap();
+        apply_set(&mut t, "field.frequency_hz=5").unwrap();
         apply_set(&mut t, "robot.origin_mm=[1, 2, 3]").unwrap();
         assert_eq!(t["field"]["frequency_hz"].as_integer(), Some(5));
         assert_eq!(t["field"]["program"].as_str(), Some("rotating"));
         assert_eq!(t["robot"]["origin_mm"].as_array().unwrap().len(), 3);
         assert!(apply_set(&mut t, "novalue").is_err());
         assert!(apply_set(&mut t, "field.program.x=1").is_err());
+    }
+
+    #[test]
+    fn changing_a_variant_starts_its_table_afresh() {
+        let mut base = parse_table("[field]\nprogram = \"thesis\"\nb_max_mt = 8", "a").unwrap();
+        merge(
+            &mut base,
+            parse_table("[field]\nprogram = \"rotating\"\nmagnitude_mt = 6", "b").unwrap(),
+        );
+        assert!(base["field"].get("b_max_mt").is_none());
+        let mut t = parse_table("[field]\nprogram = \"thesis\"\nb_max_mt = 8", "a").unwrap();
+        apply_set(&mut t, "field.b_max_mt=4").unwrap();
+        assert_eq!(t["field"]["program"].as_str(), Some("thesis"));
+        apply_set(&mut t, "field.program=rotating").unwrap();
+        assert!(t["field"].get("b_max_mt").is_none());
     }
 
     #[test]

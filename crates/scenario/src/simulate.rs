@@ -27,6 +27,7 @@ pub enum Termination {
         displacement_mm: f64,
     },
     /// The height rule fired.
+    #[serde(rename = "height")]
     HeightExceeded {
         /// Time of the check that fired, s.
         t_s: f64,
@@ -142,11 +143,11 @@ pub struct Frame {
 
 /// Receives what happens during a run. Every method has a default that does nothing.
 pub trait Observer {
-    /// Steps between frames; None for no frames (the default).
-    fn frame_every(&self) -> Option<u64> {
-        None
+    /// Whether a frame is wanted after `step` steps (step 0 is the initial state). Default: never.
+    fn wants_frame(&mut self, _step: u64) -> bool {
+        false
     }
-    /// A frame, every `frame_every` steps and at step 0.
+    /// A frame, at every step (0 included) for which `wants_frame` said yes.
     fn on_frame(&mut self, _frame: &Frame) {}
     /// Progress, at every trajectory record.
     fn on_progress(&mut self, _step: u64, _total: u64) {}
@@ -313,7 +314,6 @@ impl Scenario {
         let fit_seg = c.fitness.segment.unwrap_or(segments / 2);
         let check_every = c.fitness.check_every_steps;
         let record_every = c.output.record_every_steps;
-        let frame_every = observer.frame_every();
         let mut means = SegmentMeans::new(
             sim.particles().group.iter().map(|&g| g as usize).collect(),
             segments,
@@ -324,7 +324,7 @@ impl Scenario {
             segments_mm: initial.clone(),
         }];
         let mut field_mt = [0.0; 3];
-        if frame_every.is_some() {
+        if observer.wants_frame(0) {
             observer.on_frame(&make_frame(&sim, axes, field_mt, &initial, segments));
         }
         let start = Instant::now();
@@ -344,7 +344,7 @@ impl Scenario {
             step += 1;
             let at_check = step.is_multiple_of(check_every);
             let at_record = step.is_multiple_of(record_every) || step == total;
-            let at_frame = frame_every.is_some_and(|f| step.is_multiple_of(f));
+            let at_frame = observer.wants_frame(step);
             if at_check || at_record || at_frame {
                 last = means.compute(&sim, axes);
             }
@@ -537,5 +537,30 @@ fn make_frame<const D: usize>(
         segment: p.group.clone(),
         segments_mm: segments_mm.to_vec(),
         segment_magnetization: seg_mag,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression (found by the CLI tests): with an animation every 7 steps and VTK every 11, frames
+    /// were built every gcd(7, 11) = 1 steps. Now the observer is asked step by step.
+    #[test]
+    fn frames_are_built_only_when_wanted() {
+        struct Counter(Vec<u64>);
+        impl Observer for Counter {
+            fn wants_frame(&mut self, step: u64) -> bool {
+                step % 7 == 0 || step % 11 == 0
+            }
+            fn on_frame(&mut self, f: &Frame) {
+                self.0.push(f.step);
+            }
+        }
+        let s = Scenario::load(None, None, &["dim=2".into(), "duration_s=2.1e-5".into()]).unwrap();
+        let mut c = Counter(Vec::new());
+        s.simulate(&crate::human_design(), RunLimits::default(), &mut c)
+            .unwrap();
+        assert_eq!(c.0, vec![0, 7, 11, 14, 21, 22, 28]);
     }
 }
