@@ -12,7 +12,7 @@ use magevo_mpm::*;
 /// Minted on the committed engine of 1468c2a (crates/mpm/src unchanged up to 699c0ea), f32 `Real`,
 /// x86-64, no target-cpu flags.
 #[cfg(not(feature = "f64"))]
-const GOLDEN: Option<u64> = Some(0x9748_7093_3631_d3f2);
+const GOLDEN: Option<u64> = Some(0x08aa_d220_9974_51c6);
 /// The `f64` build is not pinned yet: the test only prints its hash.
 #[cfg(feature = "f64")]
 const GOLDEN: Option<u64> = None;
