@@ -393,7 +393,7 @@ def optimize(
         if load.get("generations") is not None:
             exp = exp.with_generations(int(load["generations"]))
     else:
-        if workers is not None:
+        if workers is not None and not isinstance(experiment, Experiment):
             load["workers"] = workers
         exp = _experiment(experiment, load)
     if executor == "local":

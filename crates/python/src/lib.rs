@@ -218,24 +218,19 @@ fn trajectory_bytes(rows: &[TrajectoryRow]) -> (usize, Vec<u8>) {
 }
 
 fn trajectory_from_bytes(segments: usize, b: &[u8]) -> PyResult<Vec<TrajectoryRow>> {
-    let width = (1 + 3 * segments) * 8;
-    if width == 8 && !b.is_empty() || b.len() % width != 0 {
+    let rows = b.chunks_exact((1 + 3 * segments) * 8);
+    if !rows.remainder().is_empty() {
         return Err(msg_err("a trajectory of the wrong size came back"));
     }
-    let f = |i: usize| f64::from_le_bytes(b[i..i + 8].try_into().expect("8 bytes"));
-    Ok(b.chunks(width)
-        .enumerate()
-        .map(|(k, _)| {
-            let base = k * width;
-            TrajectoryRow {
-                t_s: f(base),
-                segments_mm: (0..segments)
-                    .map(|s| {
-                        let o = base + 8 + s * 24;
-                        [f(o), f(o + 8), f(o + 16)]
-                    })
-                    .collect(),
-            }
+    let f = |row: &[u8], i: usize| {
+        f64::from_le_bytes(row[8 * i..8 * i + 8].try_into().expect("8 bytes"))
+    };
+    Ok(rows
+        .map(|row| TrajectoryRow {
+            t_s: f(row, 0),
+            segments_mm: (0..segments)
+                .map(|s| [f(row, 1 + 3 * s), f(row, 2 + 3 * s), f(row, 3 + 3 * s)])
+                .collect(),
         })
         .collect())
 }
