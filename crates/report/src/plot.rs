@@ -693,8 +693,13 @@ fn draw_field<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &FieldSeries
     lines.push(("B_z", pts(&|b| b[2]), series_color(3), 2));
     lines.push(("|B|", pts(&|b| mag(b)), RGBColor(60, 60, 60), 2));
     for (name, p, c, wdt) in lines {
+        // Each segment is its own path: plotters' joins of thick polylines overshoot at the
+        // sawtooth's snap-backs (a spike across the whole plot, plotters issue #549).
         chart
-            .draw_series(LineSeries::new(p, c.stroke_width(wdt)))?
+            .draw_series(
+                p.windows(2)
+                    .map(|w| PathElement::new(vec![w[0], w[1]], c.stroke_width(wdt))),
+            )?
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
