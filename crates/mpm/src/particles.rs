@@ -15,8 +15,19 @@ pub struct ParticleSet<const D: usize> {
     pub v: Vec<Vector<D>>,
     /// APIC affine velocity matrix C in 1/s.
     pub c: Vec<Matrix<D>>,
-    /// Deformation gradient F (identity at the start).
+    /// Deformation gradient F (identity at the start), rounded to [`Real`]: what the stress sees.
     pub f: Vec<Matrix<D>>,
+    /// The rounding remainder of F: the deformation gradient is `f + f_lo` to about twice the
+    /// precision of [`Real`] (a compensated sum, updated by G2P).
+    ///
+    /// Near a static equilibrium the per-step increment dt·C·F is about 1e-9, below half an f32
+    /// ulp of F ≈ 1: added to `f` alone it rounds away, F stops following the (f64) motion, the
+    /// stress cannot build up to balance the load and the body creeps without bound
+    /// (docs/validation.md). `f_lo` keeps what each update's rounding lost until it adds up to an
+    /// ulp of `f`. Zero for a new particle; an empty array (a snapshot from before this field)
+    /// is read as all zeros.
+    #[serde(default)]
+    pub f_lo: Vec<Matrix<D>>,
     /// Mass in kg.
     pub mass: Vec<Real>,
     /// Reference volume in m³ (per unit depth, m², in 2D).
@@ -60,6 +71,7 @@ impl<const D: usize> ParticleSet<D> {
             v: Vec::new(),
             c: Vec::new(),
             f: Vec::new(),
+            f_lo: Vec::new(),
             mass: Vec::new(),
             volume: Vec::new(),
             remanence: Vec::new(),
@@ -75,6 +87,7 @@ impl<const D: usize> ParticleSet<D> {
         self.v.push(p.velocity);
         self.c.push(Matrix::zeros());
         self.f.push(Matrix::identity());
+        self.f_lo.push(Matrix::zeros());
         self.mass.push(p.density * p.volume);
         self.volume.push(p.volume);
         self.remanence.push(p.remanence);
@@ -100,6 +113,7 @@ impl<const D: usize> ParticleSet<D> {
             self.v.len(),
             self.c.len(),
             self.f.len(),
+            self.f_lo.len(),
             self.mass.len(),
             self.volume.len(),
             self.remanence.len(),

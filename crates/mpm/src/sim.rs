@@ -4,7 +4,7 @@ use crate::boundary::Boundary;
 use crate::constitutive::{ConstitutiveModel, Material};
 use crate::error::SimError;
 use crate::grid::Grid;
-use crate::math::{Real, Vector, MU0};
+use crate::math::{Matrix, Real, Vector, MU0};
 use crate::particles::ParticleSet;
 use crate::timestep::{self, CflReport};
 use crate::transfer::{self, StepContext};
@@ -98,7 +98,7 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// Rebuilds a simulation from a snapshot; stepping it continues exactly where it stopped.
-    pub fn from_snapshot(s: Snapshot<D>) -> Result<Self, SimError> {
+    pub fn from_snapshot(mut s: Snapshot<D>) -> Result<Self, SimError> {
         if D != 2 && D != 3 {
             return Err(SimError::invalid("dimension", D, "2 or 3"));
         }
@@ -159,6 +159,10 @@ impl<const D: usize> Simulation<D> {
         for (i, m) in s.materials.iter().enumerate() {
             ConstitutiveModel::<D>::validate(m)
                 .map_err(|e| SimError::invalid(&format!("materials[{i}]"), format!("{m:?}"), &e))?;
+        }
+        if s.particles.f_lo.is_empty() {
+            // A set built without the remainder of F (or an older snapshot): no remainder yet.
+            s.particles.f_lo = vec![Matrix::zeros(); s.particles.len()];
         }
         let particles = &s.particles;
         if particles.is_empty() || !particles.consistent() {

@@ -786,14 +786,16 @@ pub(crate) fn grid_to_particle<const D: usize>(
         v: vs,
         c: cs,
         f: fs,
+        f_lo: flo,
         fixed,
         ..
     } = particles;
-    let (xs, vs, cs, fs, fixed) = (
+    let (xs, vs, cs, fs, flo, fixed) = (
         &mut xs[..n],
         &mut vs[..n],
         &mut cs[..n],
         &mut fs[..n],
+        &mut flo[..n],
         &fixed[..n],
     );
     let all_wts = &mut all_wts[..n];
@@ -843,7 +845,22 @@ pub(crate) fn grid_to_particle<const D: usize>(
             cs[p] = Matrix::zeros();
         } else {
             let c = b * c_scale;
-            fs[p] = (Matrix::<D>::identity() + c * dt) * fs[p];
+            // F ← F + (dt·C)·F as a compensated sum (Fast2Sum, entry by entry): `f` becomes the
+            // rounded sum and `f_lo` keeps what the rounding lost, so an increment below half an
+            // ulp of F accumulates instead of vanishing (see `ParticleSet::f_lo`). Exact when
+            // |f| ≥ |increment| entrywise; otherwise (a large step of a small entry) the
+            // remainder is merely rounded, as a plain sum would be.
+            let f = fs[p];
+            let inc = (c * dt) * f;
+            let (mut s, mut lo) = (f, flo[p]);
+            // Element by element over the D² entries (one SSE register in 2D).
+            for k in 0..D * D {
+                let y = inc[k] + lo[k];
+                s[k] = f[k] + y;
+                lo[k] = y - (s[k] - f[k]);
+            }
+            fs[p] = s;
+            flo[p] = lo;
             cs[p] = c;
             vs[p] = vp;
             let x = &mut xs[p];

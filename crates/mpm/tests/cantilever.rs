@@ -164,6 +164,8 @@ struct Outcome {
     steps: u64,
     settled: bool,
     particles: usize,
+    /// (t/T1, tip chord angle in rad, mean root-band position) at every settle check.
+    history: Vec<(f64, f64, [f64; 2])>,
 }
 
 fn plane_strain_modulus() -> f64 {
@@ -245,8 +247,13 @@ fn run_mpm(lambda: f64, cells_across: usize, gravity: f64, periods: f64) -> Outc
         .filter(|&p| band(p, 1.0 - 0.5 * hb, 1.0 + 1e-9))
         .collect();
     let band_root: Vec<usize> = (0..n).filter(|&p| band(p, 0.0, 0.5 * hb)).collect();
+    let masses = ps.mass.clone();
     let mut sim = Simulation::new(params, vec![material], ps).unwrap();
     let b_max = field_for(lambda);
+    // TIPLOAD: instead of the field, the equivalent dead end load A·B_r·B/μ0 (per unit depth),
+    // applied as a force on the particles of the last column (velocity kick F·dt/m each step).
+    let tip_load = std::env::var("TIPLOAD").is_ok();
+    let last_col: Vec<usize> = (0..n).filter(|&p| x0[p][0] - Y0 > l - 0.5 * dx).collect();
     let ramp = 0.5 * period;
     let check_every = ((0.1 * period) / dt).ceil() as u64;
     let max_steps = (periods * period / dt).ceil() as u64;
@@ -264,13 +271,29 @@ fn run_mpm(lambda: f64, cells_across: usize, gravity: f64, periods: f64) -> Outc
     };
     let mut last = f64::NAN;
     let mut settled = false;
+    let mut history = Vec::new();
     while sim.steps() < max_steps {
         let t = sim.time();
         let s = (t / ramp).min(1.0);
         let b = b_max * s * s * (3.0 - 2.0 * s);
-        sim.step(&Vector::<2>::new(0.0, b as Real)).unwrap();
+        if tip_load {
+            let force = H * BR * b / MU0 / last_col.len() as f64;
+            let mut snap = sim.snapshot();
+            for &p in &last_col {
+                snap.particles.v[p][1] += (force * dt / masses[p] as f64) as Real;
+            }
+            sim = Simulation::from_snapshot(snap).unwrap();
+            sim.step(&Vector::<2>::zeros()).unwrap();
+        } else {
+            sim.step(&Vector::<2>::new(0.0, b as Real)).unwrap();
+        }
         if sim.steps() % check_every == 0 {
             let a = angle(&sim);
+            let root = sim
+                .particles()
+                .mean_position(|p| band_root.contains(&p))
+                .unwrap();
+            history.push((sim.time() / period, a, [root[0], root[1]]));
             if std::env::var("TRACE").is_ok() {
                 let tip = sim
                     .particles()
@@ -316,7 +339,8 @@ fn run_mpm(lambda: f64, cells_across: usize, gravity: f64, periods: f64) -> Outc
                 .collect();
             cents.push(sim.particles().mean_position(|p| set.contains(&p)).unwrap());
         }
-        let e = Elastica::solve(lambda, FRAC_PI_2);
+        // (Under gravity there is no λ; the elastica of λ = 0.5 is printed for scale only.)
+        let e = Elastica::solve(if lambda > 0.0 { lambda } else { 0.5 }, FRAC_PI_2);
         for k in 0..nb - 1 {
             let d = cents[k + 1] - cents[k];
             let a = d[1].atan2(d[0]);
@@ -339,32 +363,44 @@ fn run_mpm(lambda: f64, cells_across: usize, gravity: f64, periods: f64) -> Outc
         steps: sim.steps(),
         settled,
         particles: n,
+        history,
     }
 }
 
-/// A gravity-loaded cantilever (no field) must stay where it settled. In f32 it creeps downward
-/// without bound, about 1% of its deflection per bending period: see docs/validation.md.
+/// A gravity-loaded cantilever (no field) must stay where it settled. With F accumulated in plain
+/// f32 it crept downward without bound, +9% of its deflection between 2.5 and 8.5 bending periods,
+/// and its root slid out of the clamp, because the per-step increment dt·C·F rounded away
+/// (docs/validation.md); G2P now carries the rounding remainder (`ParticleSet::f_lo`). What is
+/// left is a slow relaxation that decays (the same in the f64 build to 4 digits).
 #[test]
-#[cfg_attr(
-    not(feature = "f64"),
-    ignore = "engine bug: in f32 a statically loaded body creeps without bound (docs/validation.md)"
-)]
 fn loaded_cantilever_does_not_creep() {
-    // q L³/(6 E' I) ≈ 0.05 rad: small deflection.
-    let settled = run_mpm(0.0, 4, 27.0, 2.5);
-    let later = run_mpm(0.0, 4, 27.0, 8.5);
-    let creep = (later.angle - settled.angle) / settled.angle;
+    // q L³/(6 E' I) ≈ 0.05 rad: small deflection. 12 periods, no settle stop.
+    let out = run_mpm(0.0, 4, 27.0, 12.0);
+    let at = |t: f64| {
+        *out.history
+            .iter()
+            .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()))
+            .unwrap()
+    };
+    let (early, late) = (at(4.0), at(12.0));
+    let creep = (late.1 - early.1) / early.1;
+    let root_drift = ((late.2[0] - early.2[0]).powi(2) + (late.2[1] - early.2[1]).powi(2)).sqrt();
     println!(
-        "creep: tip angle {:.4}° after 2.5 periods, {:.4}° after 8.5 (change {:+.2}%, tol 1%)",
-        settled.angle.to_degrees(),
-        later.angle.to_degrees(),
-        100.0 * creep
+        "creep: tip angle {:.4}° after {:.1} periods, {:.4}° after {:.1} (change {:+.2}%, tol 0.6%); \
+         root band moved {:.2e} m (tol 1e-9 m)",
+        early.1.to_degrees(),
+        early.0,
+        late.1.to_degrees(),
+        late.0,
+        100.0 * creep,
+        root_drift
     );
     assert!(
-        creep.abs() < 0.01,
+        creep.abs() < 0.006,
         "the loaded beam crept by {:.2}%",
         100.0 * creep
     );
+    assert!(root_drift < 1e-9, "the root moved {root_drift:.2e} m");
 }
 
 #[test]

@@ -9,10 +9,11 @@ mod common;
 use common::*;
 use magevo_mpm::*;
 
-/// Minted on the committed engine of 1468c2a (crates/mpm/src unchanged up to 699c0ea), f32 `Real`,
-/// x86-64, no target-cpu flags.
+/// Minted on the engine whose G2P updates F as a compensated sum (`ParticleSet::f_lo`, the fix of
+/// the f32 creep), f32 `Real`, x86-64, no target-cpu flags. History: 0x974870933631d3f2 (1468c2a),
+/// 0x08aad220997451c6 (4-lane stress batches, 177c8cc).
 #[cfg(not(feature = "f64"))]
-const GOLDEN: Option<u64> = Some(0x08aa_d220_9974_51c6);
+const GOLDEN: Option<u64> = Some(0x8ca5_9dfd_b908_f33f);
 /// The `f64` build is not pinned yet: the test only prints its hash.
 #[cfg(feature = "f64")]
 const GOLDEN: Option<u64> = None;

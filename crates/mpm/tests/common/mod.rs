@@ -165,6 +165,7 @@ pub fn bit_identical<const D: usize>(a: &ParticleSet<D>, b: &ParticleSet<D>) -> 
         && vecs(&a.v) == vecs(&b.v)
         && mats(&a.c) == mats(&b.c)
         && mats(&a.f) == mats(&b.f)
+        && mats(&a.f_lo) == mats(&b.f_lo)
         && real(&a.mass) == real(&b.mass)
         && real(&a.volume) == real(&b.volume)
         && vecs(&a.remanence) == vecs(&b.remanence)
