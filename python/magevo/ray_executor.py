@@ -10,12 +10,17 @@ on Ray writes the same files as one on the local executor. A task whose worker d
 
 from __future__ import annotations
 
+import atexit
+import os
+import secrets
+import tempfile
 import time
 from typing import Optional
 
 import ray
 
 from . import _core
+from ._core import MagevoError
 
 
 @ray.remote(num_cpus=1)
@@ -25,10 +30,28 @@ def _evaluate_task(resolved: str, mode: str, x: list):
 
 def connect(address: Optional[str] = None) -> None:
     """Connects to the Ray cluster at `address` ("auto": the one `ray start` made on this
-    machine; None: RAY_ADDRESS, or else a new local one), unless already connected."""
+    machine; None: RAY_ADDRESS, or else a new local cluster that lives as long as this process),
+    unless already connected."""
     if ray.is_initialized():
         return
-    ray.init(address=address, log_to_driver=False, configure_logging=False)
+    if address is None and not os.environ.get("RAY_ADDRESS"):
+        # A private local cluster: Ray's token authentication needs a token; without one of the
+        # user's, make a throw-away one for this process's cluster.
+        default = os.path.expanduser("~/.ray/auth_token")
+        if not os.environ.get("RAY_AUTH_TOKEN_PATH") and not os.path.exists(default):
+            fd, path = tempfile.mkstemp(prefix="magevo-ray-token-")
+            with os.fdopen(fd, "w") as f:
+                f.write(secrets.token_hex(32))
+            os.environ["RAY_AUTH_TOKEN_PATH"] = path
+            atexit.register(lambda: os.path.exists(path) and os.remove(path))
+    # None: RAY_ADDRESS, else always a new local cluster ("local"), never a stale `ray start` one.
+    if address is None and not os.environ.get("RAY_ADDRESS"):
+        address = "local"
+    try:
+        ray.init(address=address, log_to_driver=False, configure_logging=False)
+    except Exception as e:  # Ray raises many kinds; the user needs the address and the reason
+        where = address or os.environ.get("RAY_ADDRESS") or "a new local cluster"
+        raise MagevoError(f"cannot connect to the Ray cluster ({where}): {e}") from e
 
 
 class RayDispatcher:

@@ -138,6 +138,13 @@ class RayCluster:
                 p.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
+        # `ray start --head` notes its address for `ray.init("auto")`; remove the note if it is ours.
+        note = Path("/tmp/ray/ray_current_cluster")
+        try:
+            if self.address in note.read_text():
+                note.unlink()
+        except OSError:
+            pass
         # Anything a node left behind in its own session.
         for _, p in self.procs:
             try:
