@@ -6,7 +6,8 @@
 //! elastica of a cantilever under a dead tip load, which the test solver is also checked against.
 //! In 2D plane strain, E I per unit depth is E h³/(12 (1 − ν²)).
 //!
-//! The MPM model: a beam h = 1 mm thick and L = 10 h long, 2×2 particles per cell, clamped by
+//! The MPM model: a beam h = 1 mm thick and L = 10 h long, 2 × 6 particles per cell (along ×
+//! across the beam), clamped by
 //! holding every grid node with y ≤ y0 (the root) at zero velocity, no gravity, grid damping at
 //! twice the first bending frequency, the field ramped smoothly over half a period, run until the
 //! tip angle settles. The tip angle is measured as the direction of the chord between the
@@ -15,6 +16,14 @@
 //! reference solution, so both sides measure the same thing. θ(L) itself is printed too.
 //!
 //! Run with `cargo test -p magevo-mpm --release --test cantilever -- --nocapture` to see the table.
+//!
+//! Why 6 particles per cell across the thickness: the MPM beam is too compliant under an end load
+//! by an amount that grows with the deflection (about 0.9 θ_tip relative at small θ, saturating
+//! near +18% at 2×2 per cell and h/dx = 4) and falls as about 1/PPC² of the particles across the
+//! thickness (h/dx = 4, λ = 0.5: +18.5%, +10.5%, +7.1%, +5.5% at 2, 3, 4, 5 per cell; 2 × 5 gives
+//! the same as 5 × 5, 5 × 2 the same as 2 × 2). A purely mechanical dead end load (TIPLOAD) shows
+//! the same, so it is the particle quadrature of the bending stress, not the magnetic stress; the
+//! clamp is not it either (material behind the clamp plane, BACK, changes the angle by 0.1%). See docs/validation.md.
 
 mod common;
 use magevo_mpm::*;
@@ -154,6 +163,13 @@ const BR: f64 = 0.1;
 const Y0: f64 = 3e-3;
 const Z0: f64 = 3e-3;
 
+/// Particles per cell along the beam and across its thickness (PPCY, PPCZ, or PPC for both,
+/// override them). The bending error of MPM under an end load comes from the sampling across the
+/// thickness and falls as about 1/PPCZ² (docs/validation.md): 2×2 per cell gives +18% at
+/// h/dx = 4, 2×5 and 5×5 both +5.4%; more particles along the beam change nothing.
+const PPC_ALONG: f64 = 2.0;
+const PPC_ACROSS: f64 = 6.0;
+
 /// The run has settled when the tip angle changes by less than this over 0.1 T1 (rad), i.e. a rate
 /// below 1e-3 rad per period.
 const SETTLE_TOL: f64 = 1e-4;
@@ -177,7 +193,14 @@ fn field_for(lambda: f64) -> f64 {
     lambda * MU0 * plane_strain_modulus() / (12.0 * BR * L_OVER_H * L_OVER_H)
 }
 
-fn run_mpm(lambda: f64, cells_across: usize, gravity: f64, periods: f64) -> Outcome {
+/// One MPM run: `ppc` = particles per cell (along, across the beam); PPC, PPCY, PPCZ override it.
+fn run_mpm(
+    lambda: f64,
+    cells_across: usize,
+    ppc: (f64, f64),
+    gravity: f64,
+    periods: f64,
+) -> Outcome {
     let l = L_OVER_H * H;
     let dx = H / cells_across as f64;
     let g = YOUNG / (2.0 * (1.0 + NU));
@@ -196,7 +219,7 @@ fn run_mpm(lambda: f64, cells_across: usize, gravity: f64, periods: f64) -> Outc
         domain_nodes: vec![nodes, nodes],
         dt,
         gravity: vec![0.0, -gravity],
-        damping: 2.0 * omega1,
+        damping: std::env::var("DAMP").map_or(2.0, |s| s.parse().unwrap()) * omega1,
         boundary: Boundary::default(),
         fixed_regions: vec![FixedRegion {
             min: vec![-1.0, -1.0],
@@ -205,26 +228,42 @@ fn run_mpm(lambda: f64, cells_across: usize, gravity: f64, periods: f64) -> Outc
         max_cfl: 0.5,
     };
     let mut ps = ParticleSet::<2>::new();
-    common::push_block(
-        &mut ps,
-        &common::BlockSpec::<2> {
-            lo: [Y0, Z0],
-            size: [l, H],
-            spacing: 0.5 * dx,
-            density: RHO as Real,
-            remanence: [BR as Real, 0.0],
-            material: 0,
-            group: 0,
-        },
+    let ppc_env: Option<f64> = std::env::var("PPC").ok().map(|s| s.parse().unwrap());
+    let z0 = Z0 + dx * std::env::var("ZSHIFT").map_or(0.0, |s| s.parse::<f64>().unwrap());
+    // The beam, ppc_y × ppc_z particles per cell (along × across), each at the centre of its
+    // share of the cell.
+    let ppc_y: f64 = std::env::var("PPCY").map_or(ppc_env.unwrap_or(ppc.0), |s| s.parse().unwrap());
+    let ppc_z: f64 = std::env::var("PPCZ").map_or(ppc_env.unwrap_or(ppc.1), |s| s.parse().unwrap());
+    let (ny, nz) = (
+        (l / dx * ppc_y).round() as usize,
+        (H / dx * ppc_z).round() as usize,
     );
+    let (sy, sz) = (l / ny as f64, H / nz as f64);
+    for i in 0..ny {
+        for k in 0..nz {
+            ps.push(ParticleInit {
+                position: Position::<2>::new(
+                    Y0 + (i as f64 + 0.5) * sy,
+                    z0 + (k as f64 + 0.5) * sz,
+                ),
+                velocity: Vector::zeros(),
+                volume: (sy * sz) as Real,
+                density: RHO as Real,
+                remanence: Vector::<2>::new(BR as Real, 0.0),
+                material: 0,
+                fixed: false,
+                group: 0,
+            });
+        }
+    }
     let back: f64 = std::env::var("BACK").map_or(0.0, |s| s.parse().unwrap());
     if back > 0.0 {
         common::push_block(
             &mut ps,
             &common::BlockSpec::<2> {
-                lo: [Y0 - back * dx, Z0],
+                lo: [Y0 - back * dx, z0],
                 size: [back * dx, H],
-                spacing: 0.5 * dx,
+                spacing: dx / ppc_y.max(ppc_z),
                 density: RHO as Real,
                 remanence: [0.0, 0.0],
                 material: 0,
@@ -375,7 +414,7 @@ fn run_mpm(lambda: f64, cells_across: usize, gravity: f64, periods: f64) -> Outc
 #[test]
 fn loaded_cantilever_does_not_creep() {
     // q L³/(6 E' I) ≈ 0.05 rad: small deflection. 12 periods, no settle stop.
-    let out = run_mpm(0.0, 4, 27.0, 12.0);
+    let out = run_mpm(0.0, 4, (2.0, 2.0), 27.0, 12.0);
     let at = |t: f64| {
         *out.history
             .iter()
@@ -404,7 +443,6 @@ fn loaded_cantilever_does_not_creep() {
 }
 
 #[test]
-#[ignore = "fails: MPM tip angle 7-18% above the elastica, fine resolution included (docs/validation.md)"]
 fn cantilever_matches_elastica_2d() {
     let lambdas = [0.5, 1.5, 4.0];
     let resolutions = [4usize, 8];
@@ -434,7 +472,13 @@ fn cantilever_matches_elastica_2d() {
                 let Some(&(i, j)) = jobs.iter().rev().nth(k) else {
                     break;
                 };
-                let out = run_mpm(lambdas[i], resolutions[j], 0.0, 6.0);
+                let out = run_mpm(
+                    lambdas[i],
+                    resolutions[j],
+                    (PPC_ALONG, PPC_ACROSS),
+                    0.0,
+                    6.0,
+                );
                 results.lock().unwrap()[jobs.len() - 1 - k] = Some(out);
             });
         }
@@ -446,8 +490,8 @@ fn cantilever_matches_elastica_2d() {
         .map(Option::unwrap)
         .collect();
     println!(
-        "cantilever 2D plane strain, L/h = {L_OVER_H}, E = {YOUNG:.0e} Pa, ν = {NU}, B_r = {BR} T, φ = 90° \
-         ({:.1} s on {workers} threads)",
+        "cantilever 2D plane strain, L/h = {L_OVER_H}, E = {YOUNG:.0e} Pa, ν = {NU}, B_r = {BR} T, φ = 90°, \
+         {PPC_ALONG}×{PPC_ACROSS} particles per cell, along × across ({:.1} s on {workers} threads)",
         start.elapsed().as_secs_f64()
     );
     println!(
@@ -491,7 +535,9 @@ fn cantilever_matches_elastica_2d() {
 /// Diagnostic run, printing what the environment asks for: LAM (λ), CELLS (h/dx), GRAV (a gravity
 /// load in m/s² instead of the field), PERIODS (run length; ≥ 8 disables the settle stop), TRACE
 /// (angle history), PROFILE (θ(s) along the beam against the reference), BACK (cells of
-/// unmagnetized material behind the clamp plane).
+/// unmagnetized material behind the clamp plane), PPC (particles per cell and axis; PPCY along,
+/// PPCZ across; default 2 × 6), DAMP (grid damping in units of ω1, default 2), ZSHIFT (the
+/// beam moved up by this many cells), TIPLOAD (the equivalent dead end load instead of the field).
 #[test]
 #[ignore = "diagnostic, run by hand"]
 fn cantilever_debug() {
@@ -499,7 +545,13 @@ fn cantilever_debug() {
     let cells: usize = std::env::var("CELLS").map_or(4, |s| s.parse().unwrap());
     let grav: f64 = std::env::var("GRAV").map_or(0.0, |s| s.parse().unwrap());
     let periods: f64 = std::env::var("PERIODS").map_or(6.0, |s| s.parse().unwrap());
-    let o = run_mpm(if grav > 0.0 { 0.0 } else { lam }, cells, grav, periods);
+    let o = run_mpm(
+        if grav > 0.0 { 0.0 } else { lam },
+        cells,
+        (PPC_ALONG, PPC_ACROSS),
+        grav,
+        periods,
+    );
     let e = Elastica::solve(lam, FRAC_PI_2);
     let hb = 1.0 / L_OVER_H;
     println!(
