@@ -551,7 +551,7 @@ mod tests {
         struct Counter(Vec<u64>);
         impl Observer for Counter {
             fn wants_frame(&mut self, step: u64) -> bool {
-                step % 7 == 0 || step % 11 == 0
+                step.is_multiple_of(7) || step.is_multiple_of(11)
             }
             fn on_frame(&mut self, f: &Frame) {
                 self.0.push(f.step);
