@@ -8,37 +8,20 @@
 #![allow(clippy::needless_range_loop)]
 use magevo_mpm::*;
 
+#[path = "support/block.rs"]
+mod block;
+
+/// Remanence along the strip's length, flipped in the middle (a bending pattern).
 fn block<const D: usize>(n_per_axis: [usize; D], lo: [f64; D], size: [f64; D]) -> ParticleSet<D> {
-    let mut ps = ParticleSet::new();
-    let total: usize = n_per_axis.iter().product();
-    let vol = size.iter().product::<f64>() / total as f64;
-    for k in 0..total {
-        let mut r = k;
-        let mut x = Position::<D>::zeros();
-        for d in (0..D).rev() {
-            let i = r % n_per_axis[d];
-            r /= n_per_axis[d];
-            x[d] = lo[d] + (i as f64 + 0.5) * size[d] / n_per_axis[d] as f64;
-        }
+    block::block_with(n_per_axis, lo, size, |x| {
         let mut br = Vector::<D>::zeros();
-        // Remanence along the strip's length, flipped in the middle (a bending pattern).
         br[D - 2] = if x[D - 2] < lo[D - 2] + 0.5 * size[D - 2] {
             0.0778
         } else {
             -0.0778
         };
-        ps.push(ParticleInit {
-            position: x,
-            velocity: Vector::zeros(),
-            volume: vol as Real,
-            density: 1860.0,
-            remanence: br,
-            material: 0,
-            fixed: false,
-            group: 0,
-        });
-    }
-    ps
+        br
+    })
 }
 
 struct Fnv(u64);

@@ -5,35 +5,11 @@
 //! with THREADS > 1, that many simulations also run at once, one per thread (the way the optimizer
 //! uses the cores), and the aggregate rate is printed next to one thread's.
 use magevo_mpm::*;
-use std::time::Instant;
 
-fn block<const D: usize>(n_per_axis: [usize; D], lo: [f64; D], size: [f64; D]) -> ParticleSet<D> {
-    let mut ps = ParticleSet::new();
-    let total: usize = n_per_axis.iter().product();
-    let vol = size.iter().product::<f64>() / total as f64;
-    for k in 0..total {
-        let mut r = k;
-        let mut x = Position::<D>::zeros();
-        for d in (0..D).rev() {
-            let i = r % n_per_axis[d];
-            r /= n_per_axis[d];
-            x[d] = lo[d] + (i as f64 + 0.5) * size[d] / n_per_axis[d] as f64;
-        }
-        let mut br = Vector::<D>::zeros();
-        br[D - 1] = 0.0778;
-        ps.push(ParticleInit {
-            position: x,
-            velocity: Vector::zeros(),
-            volume: vol as Real,
-            density: 1860.0,
-            remanence: br,
-            material: 0,
-            fixed: false,
-            group: 0,
-        });
-    }
-    ps
-}
+#[path = "support/block.rs"]
+mod block;
+use block::block;
+use std::time::Instant;
 
 /// (best, median) particle-steps per second over `trials` runs of `steps` steps each.
 fn run<const D: usize>(ps: ParticleSet<D>, steps: usize, trials: usize) -> (f64, f64) {
