@@ -282,7 +282,7 @@ impl<const D: usize> Simulation<D> {
             damping: self.params.damping as Real,
             boundary: self.params.boundary,
             domain_nodes: self.domain_nodes,
-            fixed_regions: self.fixed_regions.clone(),
+            fixed_regions: &self.fixed_regions,
             step: self.step,
             time: self.time(),
         };

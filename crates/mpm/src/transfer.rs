@@ -341,7 +341,7 @@ pub(crate) mod lanes {
 }
 
 /// Per-step constants shared by the three phases.
-pub(crate) struct StepContext<const D: usize> {
+pub(crate) struct StepContext<'a, const D: usize> {
     pub dx: Real,
     pub inv_dx: f64,
     pub dt: Real,
@@ -351,7 +351,7 @@ pub(crate) struct StepContext<const D: usize> {
     pub damping: Real,
     pub boundary: Boundary,
     pub domain_nodes: [i64; D],
-    pub fixed_regions: Vec<([f64; D], [f64; D])>,
+    pub fixed_regions: &'a [([f64; D], [f64; D])],
     pub step: u64,
     pub time: f64,
 }
@@ -423,7 +423,7 @@ fn stencil_block_mut(nodes: &mut [Node], origin: usize, span: usize) -> &mut [No
 /// into the grid's scratch buffer, then [`scatter`] adds them to the stencil nodes. Split, each
 /// loop keeps its working set in registers (the fused loop spilled), and each can be profiled.
 pub(crate) fn particle_to_grid<const D: usize>(
-    ctx: &StepContext<D>,
+    ctx: &StepContext<'_, D>,
     particles: &ParticleSet<D>,
     materials: &[Material],
     grid: &mut Grid<D>,
@@ -467,7 +467,7 @@ pub type ParticleMomentum = [Node; 4];
 /// another law or an inverted particle takes the scalar path, which also reports the error.
 #[inline(never)]
 fn particle_momenta<const D: usize>(
-    ctx: &StepContext<D>,
+    ctx: &StepContext<'_, D>,
     particles: &ParticleSet<D>,
     materials: &[Material],
     wts: &[Weights<D>],
@@ -603,7 +603,7 @@ fn particle_momenta<const D: usize>(
 #[inline(never)]
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // a NaN determinant must take the error path
 fn particle_momentum<const D: usize>(
-    ctx: &StepContext<D>,
+    ctx: &StepContext<'_, D>,
     particles: &ParticleSet<D>,
     materials: &[Material],
     wts: &Weights<D>,
@@ -700,7 +700,7 @@ fn grid_index<const D: usize>(g: &[i64; D], lo: &[i64; D], strides: &[usize; D])
 }
 
 /// Grid update: momentum to velocity, damping, gravity, fixed regions and wall rules.
-pub(crate) fn update_grid<const D: usize>(ctx: &StepContext<D>, grid: &mut Grid<D>) {
+pub(crate) fn update_grid<const D: usize>(ctx: &StepContext<'_, D>, grid: &mut Grid<D>) {
     let damp = 1.0 - ctx.damping * ctx.dt;
     let gdt = ctx.gravity * ctx.dt;
     let dims = grid.dims;
@@ -759,7 +759,7 @@ pub(crate) fn update_grid<const D: usize>(ctx: &StepContext<D>, grid: &mut Grid<
 /// box of the particles' new stencil bases for the next step's grid.
 #[inline(never)]
 pub(crate) fn grid_to_particle<const D: usize>(
-    ctx: &StepContext<D>,
+    ctx: &StepContext<'_, D>,
     particles: &mut ParticleSet<D>,
     grid: &mut Grid<D>,
 ) -> Result<([i64; D], [i64; D]), SimError> {
