@@ -216,6 +216,49 @@ fn padded((lo, hi): (f64, f64), frac: f64) -> (f64, f64) {
     }
 }
 
+/// The frame every line chart shares: title, x range (widened when it is a single value), padded y
+/// range, and a mesh with axis descriptions; `integer_x` labels x with whole numbers (generations).
+fn xy_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    xr: (f64, f64),
+    yr: (f64, f64),
+    (x_desc, y_desc): (&str, &str),
+    integer_x: bool,
+) -> Result<
+    ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    PlotError,
+> {
+    let (x0, x1) = if xr.1 > xr.0 {
+        xr
+    } else {
+        (xr.0 - 0.5, xr.1 + 0.5)
+    };
+    let (y0, y1) = padded(yr, 0.08);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    let whole = |x: &f64| format!("{x:.0}");
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(x_desc)
+        .y_desc(y_desc)
+        .axis_desc_style(("sans-serif", 16))
+        .label_style(("sans-serif", 13))
+        .light_line_style(RGBColor(235, 235, 235));
+    if integer_x {
+        mesh.x_label_formatter(&whole);
+    }
+    mesh.draw()?;
+    Ok(chart)
+}
+
 fn no_data<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, why: &str) -> R {
     let (w, h) = root.dim_in_pixel();
     root.draw(&Text::new(
@@ -291,27 +334,14 @@ fn draw_fitness<DB: DrawingBackend>(
             .chain(human_mm.filter(|h| h.is_finite())),
     )
     .unwrap_or((0.0, 1.0));
-    let (x0, x1) = if xr.1 > xr.0 {
-        xr
-    } else {
-        (xr.0 - 0.5, xr.1 + 0.5)
-    };
-    let (y0, y1) = padded(yr, 0.08);
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 22))
-        .margin(14)
-        .x_label_area_size(45)
-        .y_label_area_size(65)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("generation")
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_desc("best fitness so far (mm)")
-        .axis_desc_style(("sans-serif", 16))
-        .label_style(("sans-serif", 13))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut chart = xy_chart(
+        root,
+        title,
+        xr,
+        yr,
+        ("generation", "best fitness so far (mm)"),
+        true,
+    )?;
 
     // min–max band
     let band_color = RGBColor(31, 119, 180).mix(0.15);
@@ -346,7 +376,8 @@ fn draw_fitness<DB: DrawingBackend>(
             .label(format!("mean of {} seeds", runs.len()))
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(3)));
     }
-    draw_human(&mut chart, human_mm, x0, x1)?;
+    let x = chart.x_range();
+    draw_human(&mut chart, human_mm, x.start, x.end)?;
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
@@ -411,27 +442,14 @@ fn draw_compare<DB: DrawingBackend>(
             .chain(human_mm.filter(|h| h.is_finite())),
     )
     .unwrap_or((0.0, 1.0));
-    let (x0, x1) = if xr.1 > xr.0 {
-        xr
-    } else {
-        (xr.0 - 0.5, xr.1 + 0.5)
-    };
-    let (y0, y1) = padded(yr, 0.08);
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 22))
-        .margin(14)
-        .x_label_area_size(45)
-        .y_label_area_size(65)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("generation")
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_desc("mean best fitness so far (mm)")
-        .axis_desc_style(("sans-serif", 16))
-        .label_style(("sans-serif", 13))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut chart = xy_chart(
+        root,
+        title,
+        xr,
+        yr,
+        ("generation", "mean best fitness so far (mm)"),
+        true,
+    )?;
     for (i, agg) in aggs.iter().enumerate() {
         if agg.len() > 1 && groups[i].1.len() > 1 {
             let mut poly: Vec<(f64, f64)> = agg.iter().map(|a| (a.0, a.3)).collect();
@@ -455,7 +473,8 @@ fn draw_compare<DB: DrawingBackend>(
             })
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
     }
-    draw_human(&mut chart, human_mm, x0, x1)?;
+    let x = chart.x_range();
+    draw_human(&mut chart, human_mm, x.start, x.end)?;
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
@@ -656,26 +675,7 @@ fn draw_field<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &FieldSeries
             .chain([0.0]),
     )
     .unwrap_or((0.0, 1.0));
-    let (x0, x1) = if xr.1 > xr.0 {
-        xr
-    } else {
-        (xr.0 - 0.5, xr.1 + 0.5)
-    };
-    let (y0, y1) = padded(yr, 0.08);
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 22))
-        .margin(14)
-        .x_label_area_size(45)
-        .y_label_area_size(65)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("time t (s)")
-        .y_desc("field (mT)")
-        .axis_desc_style(("sans-serif", 16))
-        .label_style(("sans-serif", 13))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut chart = xy_chart(root, title, xr, yr, ("time t (s)", "field (mT)"), false)?;
     let pts = |f: &dyn Fn(&[f64; 3]) -> f64| -> Vec<(f64, f64)> {
         s.t_s[..n]
             .iter()
