@@ -376,8 +376,32 @@ fn draw_fitness<DB: DrawingBackend>(
             .label(format!("mean of {} seeds", runs.len()))
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(3)));
     }
-    let x = chart.x_range();
-    draw_human(&mut chart, human_mm, x.start, x.end)?;
+    finish_with_human(&mut chart, human_mm)
+}
+
+/// The human design's dashed line across the whole x range, then the legend box: the last layers
+/// of every fitness chart.
+fn finish_with_human<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    human_mm: Option<f64>,
+) -> R {
+    if let Some(h) = human_mm.filter(|h| h.is_finite()) {
+        let x = chart.x_range();
+        let style = RGBColor(200, 30, 30).stroke_width(2);
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(x.start, h), (x.end, h)],
+                10,
+                6,
+                style,
+            ))?
+            .label(format!("human design ({h:.3} mm)"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
@@ -385,26 +409,6 @@ fn draw_fitness<DB: DrawingBackend>(
         .border_style(RGBColor(180, 180, 180))
         .label_font(("sans-serif", 13))
         .draw()?;
-    Ok(())
-}
-
-fn draw_human<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        '_,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    human_mm: Option<f64>,
-    x0: f64,
-    x1: f64,
-) -> R {
-    if let Some(h) = human_mm.filter(|h| h.is_finite()) {
-        let style = RGBColor(200, 30, 30).stroke_width(2);
-        chart
-            .draw_series(DashedLineSeries::new(vec![(x0, h), (x1, h)], 10, 6, style))?
-            .label(format!("human design ({h:.3} mm)"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-    }
     Ok(())
 }
 
@@ -473,16 +477,7 @@ fn draw_compare<DB: DrawingBackend>(
             })
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
     }
-    let x = chart.x_range();
-    draw_human(&mut chart, human_mm, x.start, x.end)?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(180, 180, 180))
-        .label_font(("sans-serif", 13))
-        .draw()?;
-    Ok(())
+    finish_with_human(&mut chart, human_mm)
 }
 
 // ---------------------------------------------------------------------------------------------
