@@ -36,6 +36,8 @@ pub struct AnimOptions {
     /// fits all frames; [`AnimWriter`] fits the first frame, leaving room to walk).
     pub view_mm: ([f64; 2], [f64; 2]),
     pub fps: u32,
+    /// Height of the floor to draw, mm (see [`crate::files::floor_contact_mm`]). Default 0.
+    pub floor_mm: f64,
 }
 
 impl Default for AnimOptions {
@@ -45,6 +47,7 @@ impl Default for AnimOptions {
             height: 400,
             view_mm: ([0.0, 0.0], [0.0, 0.0]),
             fps: 25,
+            floor_mm: 0.0,
         }
     }
 }
@@ -82,7 +85,7 @@ impl AnimOptions {
         let aspect = self.height.max(1) as f64 / self.width.max(1) as f64;
         let ypad = 0.15 * (hi[0] - lo[0]).max(1.0);
         let (mut y0, mut y1) = (lo[0] - ypad, hi[0] + ypad);
-        let z0_data = lo[1].min(0.0);
+        let z0_data = lo[1].min(self.floor_mm);
         let zneed = (hi[1] - z0_data).max(0.2) * 1.35;
         if (y1 - y0) * aspect < zneed {
             let grow = zneed / aspect - (y1 - y0);
@@ -461,7 +464,7 @@ fn render_frame(
     let sz = h as f64 / (z1 - z0);
     let to_px = |y: f64, z: f64| ((y - y0) * sx, h as f64 - (z - z0) * sz);
     // background and floor
-    let floor_row = to_px(0.0, 0.0).1.round() as i64;
+    let floor_row = to_px(0.0, o.floor_mm).1.round() as i64;
     for row in 0..h {
         let c = if row > floor_row { FLOOR } else { BACKGROUND };
         let start = (row * w * 3) as usize;

@@ -38,6 +38,17 @@ pub const BEST_GAIT_FILE: &str = "gait/best_trajectory.csv";
 pub const HUMAN_GAIT_FILE: &str = "gait/human_trajectory.csv";
 /// `trajectory.csv` (written by `magevo simulate`)
 pub const TRAJECTORY_FILE: &str = "trajectory.csv";
+/// `config.resolved.toml` (the resolved experiment of an `optimize` run)
+pub const RESOLVED_CONFIG_FILE: &str = "config.resolved.toml";
+
+/// Height (mm) of the floor a particle actually meets. The floor is not a surface but the lowest
+/// `low_layers` grid-node layers, where the wall rule is applied; a particle feels it once its
+/// quadratic B-spline stencil (the three nodes from `floor(z/dx - 0.5)`) reaches one of them, which
+/// is below `z = (low_layers + 0.5) dx`. Figures draw the floor there, not at `z = 0`, so that a
+/// robot standing on it is drawn standing on it.
+pub fn floor_contact_mm(dx_mm: f64, low_layers: usize) -> f64 {
+    (low_layers as f64 + 0.5) * dx_mm
+}
 
 /// Errors from reading or writing magevo's files. Every variant names the file; parse errors name the
 /// line (1-based) and/or the key or column.
@@ -818,6 +829,9 @@ pub struct RunDir {
     pub best_gait: Option<Trajectory>,
     /// `gait/human_trajectory.csv`
     pub human_gait: Option<Trajectory>,
+    /// Where the robot meets the floor ([`floor_contact_mm`]), from the grid spacing and the
+    /// floor layers in `config.resolved.toml`; 0 when that file is absent.
+    pub floor_mm: f64,
 }
 
 fn optional<T>(
@@ -860,5 +874,31 @@ pub fn read_run_dir(path: &Path) -> Result<RunDir, FileError> {
         field: optional(&path.join(FIELD_FILE), read_field)?,
         best_gait: optional(&path.join(BEST_GAIT_FILE), read_trajectory)?,
         human_gait: optional(&path.join(HUMAN_GAIT_FILE), read_trajectory)?,
+        floor_mm: optional(&path.join(RESOLVED_CONFIG_FILE), read_floor)?.unwrap_or(0.0),
     })
+}
+
+/// The floor height of the scenario in a `config.resolved.toml` (keys `scenario.domain.dx_mm` and
+/// `scenario.boundary.low_layers`, both written by every resolved experiment).
+fn read_floor(path: &Path) -> Result<f64, FileError> {
+    let text = read_text(path)?;
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| format_err(path, e.to_string()))?;
+    let get = |section: &str, key: &str| {
+        table
+            .get("scenario")
+            .and_then(|s| s.get(section))
+            .and_then(|s| s.get(key))
+            .cloned()
+    };
+    let dx = get("domain", "dx_mm").and_then(|v| v.as_float());
+    let layers = get("boundary", "low_layers").and_then(|v| v.as_integer());
+    match (dx, layers) {
+        (Some(dx), Some(n)) if dx > 0.0 && n >= 0 => Ok(floor_contact_mm(dx, n as usize)),
+        _ => Err(format_err(
+            path,
+            "needs scenario.domain.dx_mm (> 0) and scenario.boundary.low_layers (>= 0)",
+        )),
+    }
 }

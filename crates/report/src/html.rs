@@ -386,7 +386,9 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
         figures: vec![],
         html: String::new(),
     };
-    let any_human_gait = runs.iter().find_map(|r| r.human_gait.as_ref());
+    let any_human_gait = runs
+        .iter()
+        .find_map(|r| r.human_gait.as_ref().map(|t| (r, t)));
     for (((label, g), s), best_run) in groups.iter().zip(&slugs).zip(&best_runs) {
         let best_gait: Option<(&RunDir, &Trajectory)> = best_run
             .and_then(|r| r.best_gait.as_ref().map(|t| (r, t)))
@@ -394,7 +396,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
         let human_gait = best_gait
             .and_then(|(r, _)| r.human_gait.as_ref())
             .or_else(|| g.iter().find_map(|r| r.human_gait.as_ref()))
-            .or(any_human_gait);
+            .or(any_human_gait.map(|(_, t)| t));
         let best_label = best_gait.map(|(r, _)| format!("{label} best (seed {})", r.info.seed));
         let mut panels: Vec<(&str, &Trajectory)> = Vec::new();
         if let (Some(l), Some((_, t))) = (&best_label, best_gait) {
@@ -410,11 +412,17 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
         if best_gait.is_none() {
             continue;
         }
-        let f = plot::filmstrip(&panels, 8, &out.join(format!("gait_{s}")))?;
+        let floor = best_gait.map_or(0.0, |(r, _)| r.floor_mm);
+        let f = plot::filmstrip(&panels, 6, floor, &out.join(format!("gait_{s}")))?;
         sec.figures.push((f, format!("{label}: gait snapshots")));
     }
-    if let (true, Some(t)) = (sec.figures.is_empty(), any_human_gait) {
-        let f = plot::filmstrip(&[("human design", t)], 8, &out.join("gait_human"))?;
+    if let (true, Some((r, t))) = (sec.figures.is_empty(), any_human_gait) {
+        let f = plot::filmstrip(
+            &[("human design", t)],
+            6,
+            r.floor_mm,
+            &out.join("gait_human"),
+        )?;
         sec.figures.push((f, "Human design: gait snapshots".into()));
     }
     if any_human_gait.is_none() {

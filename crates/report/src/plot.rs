@@ -712,130 +712,260 @@ fn draw_field<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &FieldSeries
 // Filmstrip of the gait (Fig. 3.3)
 // ---------------------------------------------------------------------------------------------
 
-/// `frames` evenly spaced indices into `0..n` (first and last included).
-pub(crate) fn frame_indices(n: usize, frames: usize) -> Vec<usize> {
-    if n == 0 || frames == 0 {
-        return vec![];
-    }
-    if frames == 1 || n == 1 {
-        return vec![n - 1];
-    }
-    let k = frames.min(n);
-    (0..k)
-        .map(|j| ((j as f64) * (n - 1) as f64 / (k - 1) as f64).round() as usize)
+/// For each of `frames` times evenly spaced over (0, `t_max`] the index of the sample of `t_s`
+/// nearest to it, or `None` where the trajectory ended (a penalised run stops early) before it.
+/// t = 0 is left out: it only shows the strip before it drops.
+pub(crate) fn frame_picks(t_s: &[f64], t_max: f64, frames: usize) -> Vec<(f64, Option<usize>)> {
+    let last = t_s.last().copied().unwrap_or(f64::NEG_INFINITY);
+    (1..=frames)
+        .map(|j| {
+            let t = t_max * j as f64 / frames as f64;
+            // Half a sample of slack, so that the last row finds the last sample.
+            let dt = if t_s.len() > 1 {
+                (last - t_s[0]) / (t_s.len() - 1) as f64
+            } else {
+                0.0
+            };
+            if t_s.is_empty() || t > last + 0.5 * dt {
+                return (t, None);
+            }
+            let k = t_s.partition_point(|&s| s < t);
+            let k = match (k.checked_sub(1), t_s.get(k)) {
+                (Some(a), Some(&b)) if (t - t_s[a]) < (b - t) => a,
+                (Some(a), None) => a,
+                _ => k,
+            };
+            (t, Some(k))
+        })
         .collect()
 }
 
-/// The gait: for each trajectory one panel, the strip drawn as a polyline through the segment
-/// (y, z) centres at `frames` evenly spaced times, coloured by time, with the floor at z = 0. All
-/// panels share their axes; the vertical axis is exaggerated (its label gives the factor) so that a
-/// 0.185 mm strip walking a few mm stays readable. Thesis Fig. 3.3.
+/// The gait (thesis Fig. 3.3) as small multiples: one column per trajectory, one row per time
+/// (`frames` times evenly spaced up to the longest trajectory's end, the same times in every
+/// column), the strip drawn at true aspect through its segment (y, z) centres standing on the floor
+/// at `floor_mm` (see [`crate::files::floor_contact_mm`]). The central segment, whose displacement
+/// is the fitness, is the red dot; a dashed line marks where it started, and each row gives how far
+/// it has come. The back end (segment 0) has a hollow marker, to show orientation.
 pub fn filmstrip(
     trajectories: &[(&str, &Trajectory)],
     frames: usize,
+    floor_mm: f64,
     base: &Path,
 ) -> Result<PlotFiles, PlotError> {
-    let panel_h = 280u32;
-    let h = (trajectories.len().max(1) as u32 * panel_h).max(300);
-    render!(base, (900, h), |root| draw_filmstrip(
-        root,
-        trajectories,
-        frames
-    ))
+    let layout = FilmstripLayout::new(trajectories, frames.max(1), floor_mm);
+    let size = layout.as_ref().map_or((900, 300), |l| l.size);
+    render!(base, size, |root| match &layout {
+        Some(l) => draw_filmstrip(root, trajectories, l),
+        None => no_data(root, "Gait", "no trajectories"),
+    })
+}
+
+/// Geometry of the filmstrip, shared by the PNG and SVG passes.
+struct FilmstripLayout {
+    size: (u32, u32),
+    /// Per row: its time and, per column, the sample shown (if the trajectory lasted that long).
+    rows: Vec<(f64, Vec<Option<usize>>)>,
+    y_range: (f64, f64),
+    /// Height of one row in mm of z (the strip's tallest extent above the floor, plus room).
+    row_mm: f64,
+    /// Depth of the grey floor band drawn under each row, mm.
+    ground_mm: f64,
+    floor_mm: f64,
+    col_w: u32,
+    row_h: u32,
+    /// Vertical over horizontal scale: 1 (true aspect) unless rows were capped in height.
+    aspect: f64,
+}
+
+const FILM_LEFT: u32 = 92;
+const FILM_RIGHT: u32 = 14;
+const FILM_TOP: u32 = 34;
+const FILM_BOTTOM: u32 = 48;
+const FILM_GAP: u32 = 24;
+
+impl FilmstripLayout {
+    fn new(trajectories: &[(&str, &Trajectory)], frames: usize, floor_mm: f64) -> Option<Self> {
+        let t_max = trajectories
+            .iter()
+            .filter_map(|(_, t)| t.t_s.last().copied())
+            .filter(|t| t.is_finite())
+            .fold(0.0f64, f64::max);
+        if trajectories.is_empty() || t_max <= 0.0 {
+            return None;
+        }
+        let picks: Vec<Vec<(f64, Option<usize>)>> = trajectories
+            .iter()
+            .map(|(_, t)| {
+                let n = t.t_s.len().min(t.pos_mm.len());
+                frame_picks(&t.t_s[..n], t_max, frames)
+            })
+            .collect();
+        let rows: Vec<(f64, Vec<Option<usize>>)> = (0..frames)
+            .map(|r| (picks[0][r].0, picks.iter().map(|p| p[r].1).collect()))
+            .collect();
+        let shown = || {
+            rows.iter().flat_map(|(_, ks)| {
+                ks.iter()
+                    .zip(trajectories)
+                    .filter_map(|(k, (_, t))| k.map(|k| t.pos_mm[k].iter()))
+                    .flatten()
+            })
+        };
+        // The start position of each central segment belongs in the y range too (its marker).
+        let starts = trajectories.iter().filter_map(|(_, t)| {
+            t.pos_mm
+                .first()
+                .and_then(|p| p.get(t.segments / 2))
+                .map(|p| p[1])
+        });
+        let y_range = padded(finite_range(shown().map(|p| p[1]).chain(starts))?, 0.04);
+        let z_top = finite_range(shown().map(|p| p[2]))?.1;
+        let cols = trajectories.len() as u32;
+        let width = if cols <= 2 { 900 } else { 450 * cols };
+        let col_w = (width - FILM_LEFT - FILM_RIGHT - (cols - 1) * FILM_GAP) / cols;
+        let px_per_mm = col_w as f64 / (y_range.1 - y_range.0);
+        let ground_mm = 0.12;
+        let row_mm = (z_top - floor_mm).max(0.3) * 1.12 + ground_mm;
+        // True aspect, unless a row would be taller than 240 px (a strip thrown high).
+        let row_h = (row_mm * px_per_mm).clamp(40.0, 240.0).round() as u32;
+        let height = FILM_TOP + frames as u32 * row_h + FILM_BOTTOM;
+        let aspect = row_h as f64 / row_mm / px_per_mm;
+        Some(Self {
+            size: (width, height),
+            rows,
+            y_range,
+            row_mm,
+            ground_mm,
+            floor_mm,
+            col_w,
+            row_h,
+            aspect,
+        })
+    }
 }
 
 fn draw_filmstrip<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     trajectories: &[(&str, &Trajectory)],
-    frames: usize,
+    l: &FilmstripLayout,
 ) -> R {
-    if trajectories.is_empty() {
-        return no_data(root, "Gait", "no trajectories");
+    let n_rows = l.rows.len();
+    let (y0, y1) = l.y_range;
+    let total = n_rows as f64 * l.row_mm;
+    // Row r (0 = earliest, at the top) spans [total - (r+1) row_mm, total - r row_mm); within it the
+    // floor sits `ground_mm` above the row's bottom.
+    let row_floor = |r: usize| total - (r + 1) as f64 * l.row_mm + l.ground_mm;
+    let ink = RGBColor(40, 60, 110);
+    let grey = RGBColor(150, 150, 150);
+    for (r, (t, _)) in l.rows.iter().enumerate() {
+        let y_px = (FILM_TOP + r as u32 * l.row_h + l.row_h / 2) as i32;
+        root.draw(&Text::new(
+            format!("t = {t:.3} s"),
+            (8, y_px - 7),
+            ("sans-serif", 13).into_font(),
+        ))?;
     }
-    let picks: Vec<Vec<usize>> = trajectories
-        .iter()
-        .map(|(_, t)| frame_indices(t.t_s.len().min(t.pos_mm.len()), frames))
-        .collect();
-    let pts = || {
-        trajectories
-            .iter()
-            .zip(&picks)
-            .flat_map(|((_, t), idx)| idx.iter().flat_map(move |&k| t.pos_mm[k].iter()))
-    };
-    let Some(yr) = finite_range(pts().map(|p| p[1])) else {
-        return no_data(root, "Gait", "no positions");
-    };
-    let zr = finite_range(pts().map(|p| p[2]).chain([0.0])).unwrap_or((0.0, 1.0));
-    let (y0, y1) = padded(yr, 0.04);
-    let zspan = (zr.1 - zr.0).max(0.05);
-    let (z0, z1) = (zr.0 - 0.12 * zspan, zr.1 + 0.25 * zspan);
-    let t_max = trajectories
-        .iter()
-        .filter_map(|(_, t)| t.t_s.last().copied())
-        .filter(|t| t.is_finite())
-        .fold(0.0f64, f64::max);
-    let panels = root.split_evenly((trajectories.len(), 1));
-    for ((label, traj), (panel, idx)) in trajectories.iter().zip(panels.iter().zip(&picks)) {
-        let (pw, ph) = panel.dim_in_pixel();
-        let (left, bottom, caption, margin) = (70u32, 45u32, 32u32, 12u32);
-        let plot_w = pw.saturating_sub(left + 2 * margin).max(1) as f64;
-        let plot_h = ph.saturating_sub(bottom + caption + 2 * margin).max(1) as f64;
-        let exaggeration = (plot_h / (z1 - z0)) / (plot_w / (y1 - y0));
-        let zdesc = if (exaggeration - 1.0).abs() < 0.05 {
-            "z (mm), true aspect".to_string()
+    for (c, (label, traj)) in trajectories.iter().enumerate() {
+        let x = FILM_LEFT + c as u32 * (l.col_w + FILM_GAP);
+        let area = root.clone().shrink(
+            (x, FILM_TOP),
+            (l.col_w, n_rows as u32 * l.row_h + FILM_BOTTOM),
+        );
+        root.draw(&Text::new(
+            label.to_string(),
+            (x as i32, 8),
+            ("sans-serif", 16).into_font(),
+        ))?;
+        let mut chart = ChartBuilder::on(&area)
+            .x_label_area_size(FILM_BOTTOM)
+            .build_cartesian_2d(y0..y1, 0.0..total)?;
+        let x_desc = if (l.aspect - 1.0).abs() < 0.03 {
+            "y (mm), walking axis; true aspect".to_string()
         } else {
-            format!("z (mm), ×{exaggeration:.1} exaggerated")
+            format!("y (mm), walking axis; z scaled ×{:.2}", l.aspect)
         };
-        let mut chart = ChartBuilder::on(panel)
-            .caption(format!("Gait: {label}"), ("sans-serif", 18))
-            .margin(margin)
-            .x_label_area_size(bottom)
-            .y_label_area_size(left)
-            .build_cartesian_2d(y0..y1, z0..z1)?;
         chart
             .configure_mesh()
-            .x_desc("y (mm), walking axis")
-            .y_desc(zdesc)
+            .disable_y_mesh()
+            .y_labels(0)
+            .x_desc(x_desc)
             .axis_desc_style(("sans-serif", 14))
             .label_style(("sans-serif", 12))
-            .light_line_style(RGBColor(238, 238, 238))
+            .light_line_style(WHITE)
+            .bold_line_style(RGBColor(232, 232, 232))
             .draw()?;
-        chart.draw_series(std::iter::once(Rectangle::new(
-            [(y0, z0), (y1, 0.0)],
-            RGBColor(225, 222, 215).filled(),
-        )))?;
-        chart.draw_series(LineSeries::new(
-            vec![(y0, 0.0), (y1, 0.0)],
-            RGBColor(90, 90, 90).stroke_width(2),
-        ))?;
-        let n_label = idx.len();
-        for (j, &k) in idx.iter().enumerate() {
-            let t = traj.t_s[k];
-            let c = rgb(sequential_color(if t_max > 0.0 { t / t_max } else { 0.0 }));
+        let centre = traj.segments / 2;
+        let start = traj
+            .pos_mm
+            .first()
+            .and_then(|p| p.get(centre))
+            .map(|p| p[1]);
+        for (r, (_, ks)) in l.rows.iter().enumerate() {
+            let base = row_floor(r);
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(y0, base - l.ground_mm), (y1, base)],
+                RGBColor(228, 225, 218).filled(),
+            )))?;
+            chart.draw_series(LineSeries::new(
+                vec![(y0, base), (y1, base)],
+                RGBColor(110, 110, 110).stroke_width(1),
+            ))?;
+            if let Some(s) = start {
+                chart.draw_series(DashedLineSeries::new(
+                    vec![(s, base), (s, base + l.row_mm - l.ground_mm)],
+                    4,
+                    4,
+                    grey.stroke_width(1),
+                ))?;
+            }
+            let Some(k) = ks[c] else {
+                chart.draw_series(std::iter::once(Text::new(
+                    "(ended)",
+                    (y0 + 0.015 * (y1 - y0), base + l.row_mm - 1.3 * l.ground_mm),
+                    ("sans-serif", 12).into_font().color(&grey),
+                )))?;
+                continue;
+            };
             let line: Vec<(f64, f64)> = traj.pos_mm[k]
                 .iter()
                 .filter(|p| p[1].is_finite() && p[2].is_finite())
-                .map(|p| (p[1], p[2]))
+                .map(|p| (p[1], base + p[2] - l.floor_mm))
                 .collect();
-            let s = chart.draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))?;
-            if j == 0 || j + 1 == n_label || (n_label <= 6) {
-                s.label(format!("t = {t:.3} s")).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
-                });
-            }
-            chart.draw_series(line.iter().map(|&p| Circle::new(p, 2, c.filled())))?;
-            // the back end (segment 0) gets a hollow marker, to show orientation
+            chart.draw_series(LineSeries::new(line.clone(), ink.stroke_width(2)))?;
+            chart.draw_series(line.iter().map(|&p| Circle::new(p, 2, ink.filled())))?;
             if let Some(&p) = line.first() {
-                chart.draw_series(std::iter::once(Circle::new(p, 4, c.stroke_width(1))))?;
+                chart.draw_series(std::iter::once(Circle::new(p, 4, ink.stroke_width(1))))?;
+            }
+            if let Some(p) = traj.pos_mm[k].get(centre) {
+                let q = (p[1], base + p[2] - l.floor_mm);
+                chart.draw_series(std::iter::once(Circle::new(q, 4, RED.filled())))?;
+                if let Some(s) = start {
+                    chart.draw_series(std::iter::once(Text::new(
+                        format!("centre {:+.2} mm", p[1] - s),
+                        (y0 + 0.015 * (y1 - y0), base + l.row_mm - 1.3 * l.ground_mm),
+                        ("sans-serif", 12).into_font(),
+                    )))?;
+                }
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.8))
-            .border_style(RGBColor(180, 180, 180))
-            .label_font(("sans-serif", 12))
-            .draw()?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::frame_picks;
+
+    #[test]
+    fn frame_picks_skip_zero_and_mark_ended_rows() {
+        let t: Vec<f64> = (0..=20).map(|k| k as f64 * 0.01).collect();
+        let p = frame_picks(&t, 0.2, 4);
+        let idx: Vec<Option<usize>> = p.iter().map(|x| x.1).collect();
+        assert_eq!(idx, vec![Some(5), Some(10), Some(15), Some(20)]);
+        // A run stopped at 0.1 s has nothing to show at 0.15 s and 0.2 s.
+        let p = frame_picks(&t[..=10], 0.2, 4);
+        let idx: Vec<Option<usize>> = p.iter().map(|x| x.1).collect();
+        assert_eq!(idx, vec![Some(5), Some(10), None, None]);
+        assert!(frame_picks(&[], 0.2, 3).iter().all(|x| x.1.is_none()));
+    }
 }

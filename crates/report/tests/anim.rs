@@ -102,6 +102,7 @@ fn streaming_writer_with_fixed_view() {
         height: 160,
         view_mm: ([2.0, -0.5], [12.0, 4.5]),
         fps: 10,
+        floor_mm: 0.25,
     };
     let gif = dir.path().join("s.gif");
     let mut w = AnimWriter::with_ffmpeg(&gif, &opts, None).unwrap();

@@ -313,4 +313,19 @@ fn run_dir_reads_and_names_missing_file() {
     let r = read_run_dir(d).unwrap();
     assert_eq!(r.best_gait.unwrap(), traj(2));
     assert_eq!(r.evaluations_path, d.join("evaluations.jsonl"));
+    // The floor comes from the resolved experiment: (2 layers + 0.5) x 0.1 mm.
+    assert_eq!(r.floor_mm, 0.0);
+    let cfg = d.join(RESOLVED_CONFIG_FILE);
+    fs::write(
+        &cfg,
+        "[scenario.domain]\ndx_mm = 0.1\n[scenario.boundary]\nlow_layers = 2\n",
+    )
+    .unwrap();
+    assert!((read_run_dir(d).unwrap().floor_mm - 0.25).abs() < 1e-12);
+    fs::write(&cfg, "[scenario.domain]\ndx_mm = 0.1\n").unwrap();
+    let e = read_run_dir(d).unwrap_err().to_string();
+    assert!(
+        e.contains("config.resolved.toml") && e.contains("low_layers"),
+        "{e}"
+    );
 }

@@ -180,16 +180,20 @@ fn all_plots_render() {
     let f = filmstrip(
         &[("best design", &a), ("human design", &hgait)],
         6,
+        0.0,
         &d.join("gait"),
     )
     .unwrap();
-    check_png(&f.png, 900, 560);
+    // Six rows at true aspect: the height follows from the strip's extent.
+    let (w, h) = image::image_dimensions(&f.png).unwrap();
+    assert!(w == 900 && h > 6 * 40, "{w}x{h}");
+    check_png(&f.png, w, h);
     check_svg(&f.svg);
 
     // Empty inputs still produce files, never panic.
     let f = fitness_per_generation(&[], None, "empty", &d.join("empty")).unwrap();
     assert!(f.png.exists() && f.svg.exists());
-    filmstrip(&[], 5, &d.join("empty_gait")).unwrap();
+    filmstrip(&[], 5, 0.0, &d.join("empty_gait")).unwrap();
     design_arrows(&[], &d.join("empty_designs")).unwrap();
 }
 

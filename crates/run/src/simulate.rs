@@ -4,7 +4,7 @@ use crate::error::RunError;
 use crate::rundir::{field_series, to_trajectory};
 use magevo_mpm::CflReport;
 use magevo_report::anim::{AnimFrame, AnimOptions, AnimWriter};
-use magevo_report::files::{atomic_write, write_field, write_trajectory};
+use magevo_report::files::{atomic_write, floor_contact_mm, write_field, write_trajectory};
 use magevo_report::vtk::{PointArray, VtkSeries};
 use magevo_scenario::{Frame, Observer, Outcome, RunLimits, Scenario};
 use std::path::{Path, PathBuf};
@@ -105,6 +105,15 @@ impl Observer for Outputs<'_> {
     }
 }
 
+/// The animation's options for this scenario: defaults, with the floor where particles meet it.
+fn anim_options(scenario: &Scenario) -> AnimOptions {
+    let c = &scenario.config;
+    AnimOptions {
+        floor_mm: floor_contact_mm(c.domain.dx_mm, c.boundary.low_layers),
+        ..AnimOptions::default()
+    }
+}
+
 /// Runs one robot and writes summary.json, trajectory.csv and the requested extras into `opts.out`.
 pub fn simulate(
     scenario: &Scenario,
@@ -119,7 +128,7 @@ pub fn simulate(
     let mut files = Vec::new();
     let mut notes = Vec::new();
     let anim = match opts.animation_every {
-        Some(_) => match AnimWriter::new(&out.join("animation.gif"), &AnimOptions::default()) {
+        Some(_) => match AnimWriter::new(&out.join("animation.gif"), &anim_options(scenario)) {
             Ok(w) => Some(w),
             Err(e) => {
                 notes.push(format!("no animation: {e}"));
