@@ -114,6 +114,10 @@ fn cmaes_end_to_end_and_downstream_commands() {
     let cfg = std::fs::read_to_string(out.join("config.resolved.toml")).unwrap();
     assert!(cfg.contains("algorithm = \"cmaes\""), "{cfg}");
     assert!(cfg.contains("duration_s = 0.01"), "{cfg}");
+    // The solver table shows the σ0 and λ that ran (the top-level ones), not its own defaults.
+    let cfg: toml::Table = cfg.parse().unwrap();
+    assert_eq!(cfg["cmaes"]["sigma0"].as_float(), cfg["sigma0"].as_float());
+    assert_eq!(cfg["cmaes"]["popsize"].as_integer(), Some(4));
     let run = read_json(&out.join("run.json"));
     assert_eq!(run["algorithm"], "cmaes");
     assert!(run["human_mm"].as_f64().is_some(), "{run:#}");

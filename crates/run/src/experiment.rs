@@ -149,6 +149,29 @@ step = 0.1
     Ok(parse_table(text, "preset")?)
 }
 
+/// Solver keys that the top-level keys decide (key, the top-level key to use instead). An
+/// experiment file or `--set` that names one is refused rather than silently overridden.
+const SHADOWED: [(&str, &str); 3] = [
+    ("cmaes.sigma0", "sigma0"),
+    ("cmaes.popsize", "popsize"),
+    ("ga.population", "popsize"),
+];
+
+fn refuse_shadowed_keys(file_table: &Table, source: &str) -> Result<(), RunError> {
+    for (key, top) in SHADOWED {
+        let (section, name) = key.split_once('.').expect("dotted");
+        if let Some(v) = file_table.get(section).and_then(|t| t.get(name)) {
+            return Err(RunError::invalid(
+                source,
+                key,
+                v,
+                format!("not settable: set the top-level `{top}`"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Command-line values that override the file (each `None` leaves the file's value).
 #[derive(Debug, Clone, Default)]
 pub struct ExperimentOverrides {
@@ -199,6 +222,18 @@ impl Experiment {
             }
             None => (Table::new(), "built-in".to_string(), None),
         };
+        refuse_shadowed_keys(&file_table, &source)?;
+        for s in &o.sets {
+            let key = s.split('=').next().unwrap_or("").trim();
+            if let Some((_, top)) = SHADOWED.iter().find(|(k, _)| *k == key) {
+                return Err(RunError::invalid(
+                    "--set",
+                    key,
+                    s,
+                    format!("not settable: set the top-level `{top}`"),
+                ));
+            }
+        }
         // The preset named on the command line wins over one named in the file.
         let preset_name = preset
             .map(str::to_string)
@@ -273,6 +308,11 @@ impl Experiment {
                     file: source.into(),
                     message: e.to_string(),
                 })?;
+        // The top-level σ0 and population size are the ones applied; copy them into the solver
+        // tables so that config.resolved.toml shows what ran.
+        config.cmaes.sigma0 = config.sigma0;
+        config.cmaes.popsize = Some(config.popsize);
+        config.ga.population = config.popsize;
         let scenario = if config.objective.is_some() {
             None
         } else {
@@ -413,19 +453,14 @@ impl Experiment {
     pub fn solver_config(&self) -> SolverConfig {
         let c = &self.config;
         match c.algorithm.as_str() {
-            "ga" => {
-                let mut g = c.ga.clone();
-                g.population = c.popsize;
-                g.max_generations = None;
-                SolverConfig::Ga(g)
-            }
-            _ => {
-                let mut o = c.cmaes.clone();
-                o.popsize = Some(c.popsize);
-                o.sigma0 = c.sigma0;
-                o.max_generations = None;
-                SolverConfig::Cmaes(o)
-            }
+            "ga" => SolverConfig::Ga(GaOptions {
+                max_generations: None,
+                ..c.ga.clone()
+            }),
+            _ => SolverConfig::Cmaes(CmaEsOptions {
+                max_generations: None,
+                ..c.cmaes.clone()
+            }),
         }
     }
 
