@@ -39,6 +39,10 @@ pub struct GroupSummary {
     pub human_mm: Option<f64>,
     /// 100 × best / human.
     pub best_over_human_pct: Option<f64>,
+    /// Seeds whose best beats the human design (as the thesis counts "4 of 5 seeds").
+    pub seeds_beating_human: usize,
+    /// Lowest over seeds of best-so-far at each seed's last generation (mm).
+    pub worst_last_best_mm: Option<f64>,
     /// Sums over seeds of the last row's (cumulative) counts.
     pub evaluations: u64,
     pub failures: u64,
@@ -158,6 +162,14 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
         .collect();
     let mean_last_best_mm =
         (!lasts.is_empty()).then(|| lasts.iter().sum::<f64>() / lasts.len() as f64);
+    let worst_last_best_mm = lasts.iter().copied().reduce(f64::min);
+    let seeds_beating_human = runs
+        .iter()
+        .filter(|r| {
+            let human = r.info.human_mm.filter(|h| h.is_finite()).or(human_mm);
+            matches!((run_best(r), human), (Some(b), Some(h)) if b > h)
+        })
+        .count();
     let last_rows: Vec<&GenerationRow> = runs.iter().filter_map(|r| r.generations.last()).collect();
     GroupSummary {
         label: label.to_string(),
@@ -171,6 +183,8 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
             (Some((b, _)), Some(h)) if h != 0.0 => Some(100.0 * b / h),
             _ => None,
         },
+        seeds_beating_human,
+        worst_last_best_mm,
         evaluations: last_rows.iter().map(|r| r.evaluations).sum(),
         failures: last_rows.iter().map(|r| r.failures).sum(),
         wall_s: last_rows
@@ -179,6 +193,68 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
             .filter(|w| w.is_finite())
             .sum(),
     }
+}
+
+/// The report's numbers as Markdown (`summary.md`): one row per group, then one per run, for a
+/// README or a results page to include as they are.
+fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)]) -> String {
+    let mut m = String::from(
+        "| study | seeds | best (mm) | best seed | mean of best (mm) | worst best (mm) | human (mm) \
+         | best / human | seeds beating human | evaluations | failures | wall time |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for sum in summaries {
+        let _ = writeln!(
+            m,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} of {} | {} | {} | {} |",
+            sum.label,
+            sum.seeds.len(),
+            mm(sum.best_mm),
+            sum.best_seed.map_or("–".into(), |s| s.to_string()),
+            mm(sum.mean_last_best_mm),
+            mm(sum.worst_last_best_mm),
+            mm(sum.human_mm),
+            sum.best_over_human_pct
+                .map_or("–".into(), |p| format!("{p:.1}%")),
+            sum.seeds_beating_human,
+            sum.seeds.len(),
+            sum.evaluations,
+            sum.failures,
+            duration(sum.wall_s),
+        );
+    }
+    m.push_str(
+        "\n| run directory | study | seed | generations | best (mm) | found at generation \
+         | evaluations | failures | wall time | status |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---|\n",
+    );
+    for (label, g) in groups {
+        for r in g {
+            let last = r.generations.last();
+            let found = run_best(r).and_then(|b| {
+                r.generations
+                    .iter()
+                    .find(|row| row.best_so_far_mm >= b)
+                    .map(|row| row.generation.to_string())
+            });
+            let _ = writeln!(
+                m,
+                "| `{}` | {} | {} | {} / {} | {} | {} | {} | {} | {} | {} |",
+                r.path.display(),
+                label,
+                r.info.seed,
+                r.generations.len(),
+                r.info.generations,
+                mm(run_best(r)),
+                found.unwrap_or_else(|| "–".into()),
+                last.map_or(0, |l| l.evaluations),
+                last.map_or(0, |l| l.failures),
+                duration(last.map_or(f64::NAN, |l| l.wall_s)),
+                r.info.status,
+            );
+        }
+    }
+    m
 }
 
 struct Section {
@@ -528,6 +604,13 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
     atomic_write(&html, h.as_bytes()).map_err(|source| ReportError::Io {
         path: html.clone(),
         source,
+    })?;
+    let md = out.join("summary.md");
+    atomic_write(&md, summary_markdown(&summaries, &groups).as_bytes()).map_err(|source| {
+        ReportError::Io {
+            path: md.clone(),
+            source,
+        }
     })?;
     Ok(ReportSummary {
         html,

@@ -140,6 +140,16 @@ fn report_from_two_groups() {
     assert_eq!(g.evaluations, 240);
     assert_eq!(g.failures, 4);
     assert_eq!(g.wall_s, 600.0);
+    assert_eq!(g.seeds_beating_human, 2);
+    assert!(g.worst_last_best_mm.unwrap() < g.best_mm.unwrap());
+    // The same numbers as Markdown, one row per group and one per run.
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains(&format!(
+        "| CMA-ES (thesis) | 2 | {:.3} | 1 |",
+        g.best_mm.unwrap()
+    )));
+    assert!(md.contains("| 2 of 2 |"), "{md}");
+    assert_eq!(md.matches("| finished |").count(), 4, "{md}");
     let pct = g.best_over_human_pct.unwrap();
     assert!((pct - 100.0 * g.best_mm.unwrap() / 2.63).abs() < 1e-9);
     let html = std::fs::read_to_string(&s.html).unwrap();
