@@ -123,18 +123,10 @@ fn bad_set_syntax() {
     ] {
         let err = run_err(
             d.path(),
-            &[
-                "simulate",
-                "--dim",
-                "2",
-                "--duration",
+            &sim2d(
                 "0.001",
-                "-q",
-                "--set",
-                bad,
-                "--out",
-                s(&d.path().join("o")),
-            ],
+                &["-q", "--set", bad, "--out", s(&d.path().join("o"))],
+            ),
         );
         assert!(err.contains("--set"), "`--set {bad}`: {err}");
     }
@@ -145,18 +137,16 @@ fn set_of_an_unknown_key_names_it() {
     let d = tmp();
     let err = run_err(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
+        &sim2d(
             "0.001",
-            "-q",
-            "--set",
-            "robot.colour=3",
-            "--out",
-            s(&d.path().join("o")),
-        ],
+            &[
+                "-q",
+                "--set",
+                "robot.colour=3",
+                "--out",
+                s(&d.path().join("o")),
+            ],
+        ),
     );
     assert!(err.contains("colour"), "{err}");
 }

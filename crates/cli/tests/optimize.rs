@@ -128,18 +128,16 @@ fn cmaes_end_to_end_and_downstream_commands() {
     let sim = d.path().join("sim_best");
     run_ok(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
+        &sim2d(
             "0.01",
-            "--design",
-            s(&out.join("best.toml")),
-            "-q",
-            "--out",
-            s(&sim),
-        ],
+            &[
+                "--design",
+                s(&out.join("best.toml")),
+                "-q",
+                "--out",
+                s(&sim),
+            ],
+        ),
     );
     let sum = read_json(&sim.join("summary.json"));
     let g = read_csv(&out.join("generations.csv"));

@@ -82,19 +82,7 @@ fn check_trajectory(out: &Path, dim: usize, segments: usize) -> Csv {
 fn default_walker_2d() {
     let d = tmp();
     let out = d.path().join("sim2");
-    let o = run_ok(
-        d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
-            "0.01",
-            "--quiet",
-            "--out",
-            s(&out),
-        ],
-    );
+    let o = run_ok(d.path(), &sim2d("0.01", &["--quiet", "--out", s(&out)]));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("height rule"), "{stdout}");
     let sum = check_summary(&out, 0.01);
@@ -147,18 +135,7 @@ fn animate_writes_a_gif() {
     let out = d.path().join("anim");
     run_ok(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
-            "0.005",
-            "--animate",
-            "1",
-            "-q",
-            "--out",
-            s(&out),
-        ],
+        &sim2d("0.005", &["--animate", "1", "-q", "--out", s(&out)]),
     );
     let gif = out.join("animation.gif");
     assert_nonempty(&gif);
@@ -172,18 +149,7 @@ fn vtk_writes_vtu_files_and_a_pvd_listing_them() {
     let out = d.path().join("vtk");
     run_ok(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
-            "0.005",
-            "--vtk",
-            "1",
-            "-q",
-            "--out",
-            s(&out),
-        ],
+        &sim2d("0.005", &["--vtk", "1", "-q", "--out", s(&out)]),
     );
     let mut vtus = Vec::new();
     let mut pvds = Vec::new();
@@ -231,17 +197,7 @@ fn field_plot_writes_field_csv_and_png() {
     let out = d.path().join("field");
     run_ok(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
-            "0.001",
-            "--field-plot",
-            "-q",
-            "--out",
-            s(&out),
-        ],
+        &sim2d("0.001", &["--field-plot", "-q", "--out", s(&out)]),
     );
     let f = read_csv(&out.join("field.csv"));
     assert_eq!(f.header, ["t_s", "bx_mT", "by_mT", "bz_mT"]);
@@ -327,18 +283,10 @@ fn design_vector_of_wrong_length_is_a_clear_error() {
     for bad in ["0.1,0.2,0.3", &vec!["0.5"; 19].join(",")] {
         let err = run_err(
             d.path(),
-            &[
-                "simulate",
-                "--dim",
-                "2",
-                "--duration",
+            &sim2d(
                 "0.001",
-                "-q",
-                "--design",
-                bad,
-                "--out",
-                s(&d.path().join("x")),
-            ],
+                &["-q", "--design", bad, "--out", s(&d.path().join("x"))],
+            ),
         );
         assert!(err.contains("--design"), "{err}");
         assert!(
@@ -348,18 +296,16 @@ fn design_vector_of_wrong_length_is_a_clear_error() {
     }
     let err = run_err(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
+        &sim2d(
             "0.001",
-            "-q",
-            "--design",
-            "no-such-file.toml",
-            "--out",
-            s(&d.path().join("x")),
-        ],
+            &[
+                "-q",
+                "--design",
+                "no-such-file.toml",
+                "--out",
+                s(&d.path().join("x")),
+            ],
+        ),
     );
     assert!(
         err.contains("no-such-file.toml") || err.contains("design"),
@@ -377,18 +323,7 @@ fn issue_design_vector_starting_with_a_negative_value() {
     let out = d.path().join("neg");
     run_ok(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
-            "0.001",
-            "-q",
-            "--design",
-            &v,
-            "--out",
-            s(&out),
-        ],
+        &sim2d("0.001", &["-q", "--design", &v, "--out", s(&out)]),
     );
     let sum = read_json(&out.join("summary.json"));
     assert_eq!(sum["magnetization"][0], serde_json::json!([-0.5, 0.5]));
@@ -400,20 +335,7 @@ fn design_vector_starting_with_a_negative_value_with_equals() {
     let d = tmp();
     let v = format!("--design={}", ["-0.5,0.5"; 9].join(","));
     let out = d.path().join("neg");
-    run_ok(
-        d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
-            "0.001",
-            "-q",
-            &v,
-            "--out",
-            s(&out),
-        ],
-    );
+    run_ok(d.path(), &sim2d("0.001", &["-q", &v, "--out", s(&out)]));
     let sum = read_json(&out.join("summary.json"));
     assert_eq!(sum["magnetization"][0], serde_json::json!([-0.5, 0.5]));
     assert_eq!(sum["design"], "vector");
@@ -424,18 +346,10 @@ fn frame_interval_of_zero_is_refused() {
     let d = tmp();
     let err = run_err(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
+        &sim2d(
             "0.001",
-            "--animate",
-            "0",
-            "-q",
-            "--out",
-            s(&d.path().join("o")),
-        ],
+            &["--animate", "0", "-q", "--out", s(&d.path().join("o"))],
+        ),
     );
     assert!(err.contains("> 0"), "{err}");
 }
@@ -450,18 +364,10 @@ fn bad_design_file_names_the_file_and_the_key() {
     );
     let err = run_err(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
+        &sim2d(
             "0.001",
-            "-q",
-            "--design",
-            s(&f),
-            "--out",
-            s(&d.path().join("o")),
-        ],
+            &["-q", "--design", s(&f), "--out", s(&d.path().join("o"))],
+        ),
     );
     assert_contains_all(&err, &["bad_design.toml", "magnetization"]);
     // A design file for another number of segments.
@@ -472,18 +378,10 @@ fn bad_design_file_names_the_file_and_the_key() {
     );
     let err = run_err(
         d.path(),
-        &[
-            "simulate",
-            "--dim",
-            "2",
-            "--duration",
+        &sim2d(
             "0.001",
-            "-q",
-            "--design",
-            s(&f),
-            "--out",
-            s(&d.path().join("o")),
-        ],
+            &["-q", "--design", s(&f), "--out", s(&d.path().join("o"))],
+        ),
     );
     assert_contains_all(&err, &["three.toml", "magnetization", "9"]);
 }

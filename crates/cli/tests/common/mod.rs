@@ -176,3 +176,10 @@ pub fn examples_dir() -> PathBuf {
         .join("..")
         .join("examples")
 }
+
+/// `simulate --dim 2 --duration DURATION` followed by `rest`: the quick 2D run most tests make.
+pub fn sim2d<'a>(duration: &'a str, rest: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec!["simulate", "--dim", "2", "--duration", duration];
+    v.extend_from_slice(rest);
+    v
+}
