@@ -38,10 +38,12 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Re-simulate the best designs of a run at another fidelity (e.g. --dim 3).
+    /// Re-simulate the best designs of runs at another fidelity (e.g. --dim 3).
     Verify {
-        /// The run directory.
-        run_dir: PathBuf,
+        /// The run directories (the seeds of a study are checked in one parallel batch, the
+        /// human design once).
+        #[arg(required = true, num_args = 1..)]
+        run_dirs: Vec<PathBuf>,
         /// Dimension of the check (default 3).
         #[arg(long, default_value_t = 3)]
         dim: usize,
@@ -57,7 +59,7 @@ enum Command {
         /// Parallel simulations (0 = one per core).
         #[arg(long, default_value_t = 0)]
         workers: usize,
-        /// Output directory (default: RUN_DIR/verify).
+        /// Output directory (default: RUN_DIR/verify; one run directory only).
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -157,14 +159,14 @@ fn main() {
         Command::Optimize(a) => optimize(a),
         Command::Report { run_dirs, out } => report(run_dirs, out),
         Command::Verify {
-            run_dir,
+            run_dirs,
             dim,
             top,
             duration,
             sets,
             workers,
             out,
-        } => verify(run_dir, dim, top, duration, sets, workers, out),
+        } => verify(run_dirs, dim, top, duration, sets, workers, out),
         Command::Bench { scale } => bench(scale),
     };
     if let Err(e) = result {
@@ -450,7 +452,7 @@ fn report(run_dirs: Vec<PathBuf>, out: Option<PathBuf>) -> Result<()> {
 }
 
 fn verify(
-    run_dir: PathBuf,
+    run_dirs: Vec<PathBuf>,
     dim: usize,
     top: usize,
     duration: Option<f64>,
@@ -463,13 +465,17 @@ fn verify(
         sets.insert(1, format!("duration_s={d}"));
     }
     let executor = LocalExecutor::new(workers).map_err(anyhow::Error::msg)?;
-    let rows = magevo_run::verify::verify(&run_dir, &sets, top, out.as_deref(), &executor)?;
-    println!("rank  search_mm  verify_mm  reason");
-    for r in &rows {
-        println!(
-            "{:>4}  {:>9.4}  {:>9.4}  {}",
-            r.rank, r.search_fitness_mm, r.verify_fitness_mm, r.verify_reason
-        );
+    let dirs: Vec<&std::path::Path> = run_dirs.iter().map(PathBuf::as_path).collect();
+    let all = magevo_run::verify::verify_runs(&dirs, &sets, top, out.as_deref(), &executor)?;
+    for (dir, rows) in dirs.iter().zip(&all) {
+        println!("{}", dir.display());
+        println!("rank  search_mm  verify_mm  reason");
+        for r in rows {
+            println!(
+                "{:>4}  {:>9.4}  {:>9.4}  {}",
+                r.rank, r.search_fitness_mm, r.verify_fitness_mm, r.verify_reason
+            );
+        }
     }
     Ok(())
 }

@@ -369,3 +369,46 @@ fn robot_target_stops_the_run_when_reached() {
     assert_eq!(run["stop_reason"], "target", "{run:#}");
     assert_eq!(run["evaluations_to_target"], 4, "{run:#}");
 }
+
+/// `verify` over the seeds of a study: one batch, each run's own verify/, and one simulation of the
+/// human design shared by both (the same row in each). `--out` with several runs is refused.
+#[test]
+fn verify_several_runs_shares_the_human() {
+    let d = tmp();
+    let a = tiny_run(d.path(), "seed1", &["--seed", "1"]);
+    let b = tiny_run(d.path(), "seed2", &["--seed", "2"]);
+    let o = run_ok(
+        d.path(),
+        &[
+            "verify",
+            s(&a),
+            s(&b),
+            "--dim",
+            "2",
+            "--top",
+            "2",
+            "--duration",
+            "0.005",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("seed1") && stdout.contains("seed2"),
+        "{stdout}"
+    );
+    let human = |run: &Path| {
+        let v = read_csv(&run.join("verify").join("verify.csv"));
+        assert_eq!(v.f64s("rank"), vec![1.0, 2.0, 0.0]);
+        assert_nonempty(&run.join("verify").join("rank2_trajectory.csv"));
+        assert_nonempty(&run.join("verify").join("human_trajectory.csv"));
+        let (f, w) = (v.f64s("verify_fitness_mm"), v.f64s("wall_s"));
+        (f[2], w[2])
+    };
+    // Bit-identical human rows, wall time included: one simulation, written twice.
+    assert_eq!(human(&a), human(&b));
+    let err = run_err(
+        d.path(),
+        &["verify", s(&a), s(&b), "--out", s(&d.path().join("v"))],
+    );
+    assert!(err.contains("--out"), "{err}");
+}

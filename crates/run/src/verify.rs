@@ -36,6 +36,17 @@ pub struct VerifiedDesign {
     pub magnetization: Vec<[f64; 2]>,
 }
 
+/// What one run directory contributes to a verification: its re-configured scenario and the
+/// designs chosen from its log.
+struct RunToVerify<'a> {
+    run_dir: &'a Path,
+    /// Index into the distinct verification scenarios.
+    scenario: usize,
+    chosen: Vec<magevo_report::files::EvaluationRecord>,
+    designs: Vec<Vec<[f64; 2]>>,
+    human_search_mm: f64,
+}
+
 /// Re-simulates the `top` best distinct designs of `run_dir` (and the human design) with the
 /// scenario changed by `sets` (e.g. `dim=3`), writing `verify/` inside the run directory (or `out`).
 pub fn verify(
@@ -45,115 +56,190 @@ pub fn verify(
     out: Option<&Path>,
     executor: &dyn Executor,
 ) -> Result<Vec<VerifiedDesign>, RunError> {
-    let exp = resolved_experiment(run_dir)?;
-    let base = exp.scenario.clone().ok_or_else(|| {
-        RunError::Other(format!(
-            "{} is a test-function run; there is nothing to verify",
-            run_dir.display()
-        ))
-    })?;
-    let table = toml::Value::try_from(&base.config)
-        .ok()
-        .and_then(|v| v.as_table().cloned())
-        .unwrap_or_default();
-    let scenario = Scenario::from_layers(
-        table,
-        None,
-        sets,
-        &format!("{} (verify)", run_dir.display()),
-    )?;
-    let paths = RunPaths::new(run_dir);
-    let log = read_evaluations(&paths.evaluations)?;
-    let mut records: Vec<_> = log
-        .records
-        .into_iter()
-        .filter(|r| r.fitness_mm.is_finite() && r.error.is_none())
-        .collect();
-    records.sort_by(|a, b| b.fitness_mm.total_cmp(&a.fitness_mm));
-    let mut chosen: Vec<_> = Vec::new();
-    for r in records {
-        if chosen.len() >= top {
-            break;
+    let mut all = verify_runs(&[run_dir], sets, top, out, executor)?;
+    Ok(all.pop().unwrap_or_default())
+}
+
+/// [`verify`] for several runs at once (the seeds of a study): every chosen design of every run is
+/// simulated in one parallel batch, and the human design once per distinct verification scenario
+/// rather than once per run. Each run gets its own `verify/` (`out` is allowed for one run only).
+pub fn verify_runs(
+    run_dirs: &[&Path],
+    sets: &[String],
+    top: usize,
+    out: Option<&Path>,
+    executor: &dyn Executor,
+) -> Result<Vec<Vec<VerifiedDesign>>, RunError> {
+    if out.is_some() && run_dirs.len() > 1 {
+        return Err(RunError::Other(
+            "--out names one output directory; with several run directories each gets its own \
+             verify/"
+                .into(),
+        ));
+    }
+    // Resolve everything before simulating anything, so that a bad run directory fails fast.
+    let mut robots: Vec<RobotProblem> = Vec::new();
+    let mut runs: Vec<RunToVerify> = Vec::new();
+    for &run_dir in run_dirs {
+        let exp = resolved_experiment(run_dir)?;
+        let base = exp.scenario.clone().ok_or_else(|| {
+            RunError::Other(format!(
+                "{} is a test-function run; there is nothing to verify",
+                run_dir.display()
+            ))
+        })?;
+        let table = toml::Value::try_from(&base.config)
+            .ok()
+            .and_then(|v| v.as_table().cloned())
+            .unwrap_or_default();
+        let scenario = Scenario::from_layers(
+            table,
+            None,
+            sets,
+            &format!("{} (verify)", run_dir.display()),
+        )?;
+        let paths = RunPaths::new(run_dir);
+        let mut records: Vec<_> = read_evaluations(&paths.evaluations)?
+            .records
+            .into_iter()
+            .filter(|r| r.fitness_mm.is_finite() && r.error.is_none())
+            .collect();
+        records.sort_by(|a, b| b.fitness_mm.total_cmp(&a.fitness_mm));
+        let mut chosen: Vec<magevo_report::files::EvaluationRecord> = Vec::new();
+        for r in records {
+            if chosen.len() >= top {
+                break;
+            }
+            if !chosen.iter().any(|c| c.design == r.design) {
+                chosen.push(r);
+            }
         }
-        if !chosen
+        let segments = scenario.config.robot.segments;
+        let designs = chosen
             .iter()
-            .any(|c: &magevo_report::files::EvaluationRecord| c.design == r.design)
+            .map(|r| exp.config.encoding.decode(&r.design, segments))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(RunError::Other)?;
+        // Runs whose verification scenarios are the same share one simulation of the human.
+        let index = match robots
+            .iter()
+            .position(|p| p.scenario.config == scenario.config)
         {
-            chosen.push(r);
-        }
+            Some(i) => i,
+            None => {
+                robots.push(RobotProblem {
+                    scenario,
+                    encoding: exp.config.encoding.clone(),
+                    timeout: Duration::from_secs_f64(exp.config.eval_timeout_s),
+                });
+                robots.len() - 1
+            }
+        };
+        runs.push(RunToVerify {
+            run_dir,
+            scenario: index,
+            chosen,
+            designs,
+            human_search_mm: magevo_report::files::read_run_info(&paths.run_json)
+                .ok()
+                .and_then(|i| i.human_mm)
+                .unwrap_or(f64::NAN),
+        });
     }
-    let segments = scenario.config.robot.segments;
-    let mut designs: Vec<Vec<[f64; 2]>> = Vec::new();
-    for r in &chosen {
-        designs.push(
-            exp.config
-                .encoding
-                .decode(&r.design, segments)
-                .map_err(RunError::Other)?,
-        );
-    }
-    let with_human = segments == human_design().len();
-    if with_human {
-        designs.push(human_design());
-    }
-    let problem = DesignList {
-        robot: RobotProblem {
-            scenario: scenario.clone(),
-            encoding: exp.config.encoding.clone(),
-            timeout: Duration::from_secs_f64(exp.config.eval_timeout_s),
-        },
-        designs: designs.clone(),
-    };
-    let indices: Vec<Vec<f64>> = (0..designs.len()).map(|i| vec![i as f64]).collect();
+    // One batch: each run's designs, then one human per scenario that has the human's segments.
+    let mut jobs: Vec<(usize, Vec<[f64; 2]>)> = runs
+        .iter()
+        .flat_map(|r| r.designs.iter().map(move |d| (r.scenario, d.clone())))
+        .collect();
+    let human_job: Vec<Option<usize>> = robots
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            (p.scenario.config.robot.segments == human_design().len()).then(|| {
+                jobs.push((i, human_design()));
+                jobs.len() - 1
+            })
+        })
+        .collect();
+    let indices: Vec<Vec<f64>> = (0..jobs.len()).map(|i| vec![i as f64]).collect();
+    let problem = DesignList { robots, jobs };
     let results = executor.evaluate(
         &problem,
         &indices,
         &AtomicBool::new(false),
         &AtomicUsize::new(0),
     );
-    let dir = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| run_dir.join("verify"));
-    std::fs::create_dir_all(&dir).map_err(RunError::io(&dir))?;
-    let mut rows = Vec::new();
-    for (i, e) in results.iter().enumerate() {
-        let human = with_human && i == designs.len() - 1;
-        let (rank, generation, index, search) = if human {
-            let h = magevo_report::files::read_run_info(&paths.run_json)
-                .ok()
-                .and_then(|i| i.human_mm)
-                .unwrap_or(f64::NAN);
-            (0, 0, 0, h)
-        } else {
-            (
-                i + 1,
-                chosen[i].generation,
-                chosen[i].index,
-                chosen[i].fitness_mm,
-            )
-        };
-        if let Some(t) = &e.trajectory {
-            let name = if human {
-                "human_trajectory.csv".to_string()
-            } else {
-                format!("rank{}_trajectory.csv", i + 1)
-            };
-            write_trajectory(&dir.join(name), &to_trajectory(scenario.config.dim, t))?;
+    let mut next = 0;
+    let mut all = Vec::with_capacity(runs.len());
+    for run in &runs {
+        let dir = out
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| run.run_dir.join("verify"));
+        std::fs::create_dir_all(&dir).map_err(RunError::io(&dir))?;
+        let dim = problem.robots[run.scenario].scenario.config.dim;
+        let mut rows = Vec::new();
+        for (k, c) in run.chosen.iter().enumerate() {
+            let e = &results[next + k];
+            if let Some(t) = &e.trajectory {
+                let p = dir.join(format!("rank{}_trajectory.csv", k + 1));
+                write_trajectory(&p, &to_trajectory(dim, t))?;
+            }
+            rows.push(verified(
+                k + 1,
+                c.generation,
+                c.index,
+                c.fitness_mm,
+                e,
+                &run.designs[k],
+            ));
         }
-        rows.push(VerifiedDesign {
-            rank,
-            generation,
-            index,
-            search_fitness_mm: search,
-            verify_fitness_mm: e.fitness,
-            verify_distance_mm: e.distance_mm,
-            verify_reason: e.reason.clone(),
-            wall_s: e.wall_s,
-            magnetization: designs[i].clone(),
-        });
+        next += run.chosen.len();
+        if let Some(h) = human_job[run.scenario] {
+            let e = &results[h];
+            if let Some(t) = &e.trajectory {
+                write_trajectory(&dir.join("human_trajectory.csv"), &to_trajectory(dim, t))?;
+            }
+            rows.push(verified(0, 0, 0, run.human_search_mm, e, &human_design()));
+        }
+        write_verification(&dir, run.run_dir, sets, dim, &rows)?;
+        all.push(rows);
     }
-    let mut csv = String::from("rank,generation,index,search_fitness_mm,verify_fitness_mm,verify_distance_mm,verify_reason,wall_s\n");
-    for r in &rows {
+    Ok(all)
+}
+
+fn verified(
+    rank: usize,
+    generation: u64,
+    index: usize,
+    search_fitness_mm: f64,
+    e: &Evaluation,
+    magnetization: &[[f64; 2]],
+) -> VerifiedDesign {
+    VerifiedDesign {
+        rank,
+        generation,
+        index,
+        search_fitness_mm,
+        verify_fitness_mm: e.fitness,
+        verify_distance_mm: e.distance_mm,
+        verify_reason: e.reason.clone(),
+        wall_s: e.wall_s,
+        magnetization: magnetization.to_vec(),
+    }
+}
+
+/// Writes `verify.csv` and `verify.json` into `dir`, each atomically.
+fn write_verification(
+    dir: &Path,
+    run_dir: &Path,
+    sets: &[String],
+    dim: usize,
+    rows: &[VerifiedDesign],
+) -> Result<(), RunError> {
+    let mut csv = String::from(
+        "rank,generation,index,search_fitness_mm,verify_fitness_mm,verify_distance_mm,verify_reason,wall_s\n",
+    );
+    for r in rows {
         csv.push_str(&format!(
             "{},{},{},{},{},{},{},{}\n",
             r.rank,
@@ -171,7 +257,7 @@ pub fn verify(
     let summary = serde_json::json!({
         "run_dir": run_dir.display().to_string(),
         "overrides": sets,
-        "dim": scenario.config.dim,
+        "dim": dim,
         "designs": rows,
     });
     let p = dir.join("verify.json");
@@ -180,13 +266,13 @@ pub fn verify(
         (serde_json::to_string_pretty(&summary).expect("serializes") + "\n").as_bytes(),
     )
     .map_err(RunError::io(&p))?;
-    Ok(rows)
+    Ok(())
 }
 
-/// Evaluates the i-th of a list of designs ("candidate" = [i]).
+/// Evaluates the i-th of a list of (scenario, design) jobs ("candidate" = [i]).
 struct DesignList {
-    robot: RobotProblem,
-    designs: Vec<Vec<[f64; 2]>>,
+    robots: Vec<RobotProblem>,
+    jobs: Vec<(usize, Vec<[f64; 2]>)>,
 }
 
 impl Problem for DesignList {
@@ -200,7 +286,7 @@ impl Problem for DesignList {
         true
     }
     fn evaluate(&self, x: &[f64], cancel: &AtomicBool) -> Evaluation {
-        self.robot
-            .simulate_design(&self.designs[x[0] as usize], cancel)
+        let (robot, design) = &self.jobs[x[0] as usize];
+        self.robots[*robot].simulate_design(design, cancel)
     }
 }
