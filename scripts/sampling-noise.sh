@@ -1,16 +1,20 @@
 #!/usr/bin/env bash
-# The human design's distance over particle-sampling seeds (random sampling) and over sub-cell
-# placements of the robot relative to the grid (lattice sampling, which has no seed of its own),
-# for both field programs. Usage: scripts/human-noise.sh DIM [SEEDS] [OUT]
+# A design's distance over particle-sampling seeds (random sampling) and over sub-cell placements
+# of the robot relative to the grid (lattice sampling, which has no seed of its own): how much of a
+# fitness is the design and how much the sampling. Both field programs unless FIELDS says otherwise.
+# Usage: [FIELDS="thesis"] scripts/sampling-noise.sh DIM [SEEDS] [OUT] [DESIGN]
+#   DESIGN  anything `magevo simulate --design` takes (default: human, the human design)
 # Writes OUT/<field>-<sampling>-<k>/summary.json and OUT/summary.csv.
 set -euo pipefail
 dim=${1:-2}
 seeds=${2:-5}
 out=${3:-results/human-${dim}d}
+design=${4:-human}
+fields=${FIELDS:-thesis-code thesis}
 bin=${MAGEVO_BIN:-target/release/magevo}
 mkdir -p "$out"
 echo "field,sampling,k,particles,distance_mm,fitness_mm,termination_reason,wall_s" > "$out/summary.csv.tmp"
-for field in thesis-code thesis; do
+for field in $fields; do
   for sampling in random lattice; do
     for k in $(seq 0 $((seeds - 1))); do
       if [ "$sampling" = random ]; then
@@ -21,7 +25,7 @@ for field in thesis-code thesis; do
         extra=(--set sampling.kind=lattice --set "robot.origin_mm=[3.0027, $y, 1.7409]")
       fi
       d="$out/$field-$sampling-$k"
-      "$bin" simulate --dim "$dim" --set "field.program=$field" "${extra[@]}" --out "$d" -q > /dev/null
+      "$bin" simulate --dim "$dim" --design "$design" --set "field.program=$field" "${extra[@]}" --out "$d" -q > /dev/null
       python3 - "$d/summary.json" "$field" "$sampling" "$k" >> "$out/summary.csv.tmp" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
