@@ -38,6 +38,8 @@ pub const BEST_GAIT_FILE: &str = "gait/best_trajectory.csv";
 pub const HUMAN_GAIT_FILE: &str = "gait/human_trajectory.csv";
 /// `trajectory.csv` (written by `magevo simulate`)
 pub const TRAJECTORY_FILE: &str = "trajectory.csv";
+/// `verify/verify.json` (written by `magevo verify`, relative to the run directory)
+pub const VERIFY_FILE: &str = "verify/verify.json";
 /// `config.resolved.toml` (the resolved experiment of an `optimize` run)
 pub const RESOLVED_CONFIG_FILE: &str = "config.resolved.toml";
 
@@ -829,6 +831,8 @@ pub struct RunDir {
     pub best_gait: Option<Trajectory>,
     /// `gait/human_trajectory.csv`
     pub human_gait: Option<Trajectory>,
+    /// `verify/verify.json`, when the run was verified.
+    pub verification: Option<Verification>,
     /// Where the robot meets the floor ([`floor_contact_mm`]), from the grid spacing and the
     /// floor layers in `config.resolved.toml`; 0 when that file is absent.
     pub floor_mm: f64,
@@ -843,6 +847,45 @@ fn optional<T>(
     } else {
         Ok(None)
     }
+}
+
+/// One design of a `verify/verify.json`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct VerifiedRow {
+    /// 1 for the run's best design, 2 for the next, ...; 0 for the human design.
+    pub rank: usize,
+    /// Fitness in the run's own fidelity, mm.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub search_fitness_mm: f64,
+    /// Fitness at the verification fidelity, mm.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub verify_fitness_mm: f64,
+    /// How the verification run ended ("completed", "height", ...).
+    pub verify_reason: String,
+}
+
+/// A run's `verify/verify.json`: its best designs re-simulated at another fidelity.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Verification {
+    /// Dimension of the check.
+    pub dim: usize,
+    /// The scenario overrides of the check (e.g. `dim=3`).
+    #[serde(default)]
+    pub overrides: Vec<String>,
+    pub designs: Vec<VerifiedRow>,
+}
+
+impl Verification {
+    /// The row of the given rank (1 = the run's best, 0 = the human design).
+    pub fn rank(&self, rank: usize) -> Option<&VerifiedRow> {
+        self.designs.iter().find(|d| d.rank == rank)
+    }
+}
+
+/// Reads a `verify/verify.json`; errors name the file and the line.
+pub fn read_verification(path: &Path) -> Result<Verification, FileError> {
+    let text = read_text(path)?;
+    serde_json::from_str(&text).map_err(|e| line_err(path, e.line(), e.to_string()))
 }
 
 /// Reads a run directory. `run.json` and `generations.csv` are required (their absence is a
@@ -874,6 +917,7 @@ pub fn read_run_dir(path: &Path) -> Result<RunDir, FileError> {
         field: optional(&path.join(FIELD_FILE), read_field)?,
         best_gait: optional(&path.join(BEST_GAIT_FILE), read_trajectory)?,
         human_gait: optional(&path.join(HUMAN_GAIT_FILE), read_trajectory)?,
+        verification: optional(&path.join(VERIFY_FILE), read_verification)?,
         floor_mm: optional(&path.join(RESOLVED_CONFIG_FILE), read_floor)?.unwrap_or(0.0),
     })
 }

@@ -195,6 +195,54 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
     }
 }
 
+/// Header and rows of the verification table: each verified run's best design and the human
+/// design, at the search's fidelity and at the check's.
+fn verification_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, Vec<Vec<String>>) {
+    let header = vec![
+        "run directory",
+        "study",
+        "check",
+        "best: search (mm)",
+        "best: check (mm)",
+        "human: search (mm)",
+        "human: check (mm)",
+        "best / human at the check",
+    ];
+    let mut rows = Vec::new();
+    for (label, g) in groups {
+        for r in g {
+            let Some(v) = &r.verification else { continue };
+            let best = v.rank(1);
+            let human = v.rank(0);
+            let ratio = match (best, human) {
+                (Some(b), Some(h))
+                    if h.verify_fitness_mm != 0.0
+                        && (b.verify_fitness_mm / h.verify_fitness_mm).is_finite() =>
+                {
+                    format!("{:.1}%", 100.0 * b.verify_fitness_mm / h.verify_fitness_mm)
+                }
+                _ => "–".into(),
+            };
+            let check = if v.overrides.is_empty() {
+                format!("{}D", v.dim)
+            } else {
+                v.overrides.join(" ")
+            };
+            rows.push(vec![
+                r.path.display().to_string(),
+                label.clone(),
+                check,
+                mm(best.map(|b| b.search_fitness_mm)),
+                mm(best.map(|b| b.verify_fitness_mm)),
+                mm(human.map(|h| h.search_fitness_mm)),
+                mm(human.map(|h| h.verify_fitness_mm)),
+                ratio,
+            ]);
+        }
+    }
+    (header, rows)
+}
+
 /// The report's numbers as Markdown (`summary.md`): one row per group, then one per run, for a
 /// README or a results page to include as they are.
 fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)]) -> String {
@@ -252,6 +300,14 @@ fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)
                 duration(last.map_or(f64::NAN, |l| l.wall_s)),
                 r.info.status,
             );
+        }
+    }
+    let (header, rows) = verification_table(groups);
+    if !rows.is_empty() {
+        let _ = writeln!(m, "\n| {} |", header.join(" | "));
+        let _ = writeln!(m, "|---|---|---|{}", "---:|".repeat(header.len() - 3));
+        for row in rows {
+            let _ = writeln!(m, "| {} |", row.join(" | "));
         }
     }
     m
@@ -581,6 +637,22 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
                 duration(last.map(|l| l.wall_s).unwrap_or(f64::NAN)),
                 esc(&r.info.status),
             );
+        }
+        h.push_str("</table>\n");
+    }
+    let (header, rows) = verification_table(&groups);
+    if !rows.is_empty() {
+        h.push_str("<h2>Verification at another fidelity</h2>\n<table class=\"runs\">\n<tr>");
+        for c in &header {
+            let _ = write!(h, "<th>{}</th>", esc(c));
+        }
+        h.push_str("</tr>\n");
+        for row in rows {
+            h.push_str("<tr>");
+            for c in row {
+                let _ = write!(h, "<td>{}</td>", esc(&c));
+            }
+            h.push_str("</tr>\n");
         }
         h.push_str("</table>\n");
     }

@@ -129,6 +129,19 @@ fn report_from_two_groups() {
         make_run(&root.join("ga1"), "GA (thesis)", "ga", 1, 0.9, false),
         make_run(&root.join("ga2"), "GA <baseline>", "ga", 2, 0.8, false),
     ];
+    // cma1 was verified in 3D (the file `magevo verify` writes).
+    std::fs::create_dir_all(runs[0].join("verify")).unwrap();
+    std::fs::write(
+        runs[0].join(VERIFY_FILE),
+        r#"{"run_dir": "cma1", "overrides": ["dim=3"], "dim": 3, "designs": [
+            {"rank": 1, "generation": 4, "index": 2, "search_fitness_mm": 4.5,
+             "verify_fitness_mm": 3.0, "verify_distance_mm": 3.0, "verify_reason": "completed",
+             "wall_s": 1.0, "magnetization": []},
+            {"rank": 0, "generation": 0, "index": 0, "search_fitness_mm": 2.63,
+             "verify_fitness_mm": null, "verify_distance_mm": 2.4, "verify_reason": "height",
+             "wall_s": 1.0, "magnetization": []}]}"#,
+    )
+    .unwrap();
     let out = root.join("report");
     let s = build_report(&runs, &out).unwrap();
     assert_eq!(s.html, out.join("report.html"));
@@ -149,6 +162,11 @@ fn report_from_two_groups() {
         g.best_mm.unwrap()
     )));
     assert!(md.contains("| 2 of 2 |"), "{md}");
+    // The verification row: a null (non-finite) fitness is shown as a dash, not as garbage.
+    assert!(
+        md.contains("| CMA-ES (thesis) | dim=3 | 4.500 | 3.000 | 2.630 | – | – |"),
+        "{md}"
+    );
     assert_eq!(md.matches("| finished |").count(), 4, "{md}");
     let pct = g.best_over_human_pct.unwrap();
     assert!((pct - 100.0 * g.best_mm.unwrap() / 2.63).abs() < 1e-9);
@@ -173,6 +191,7 @@ fn report_from_two_groups() {
         s.notes
     );
     assert!(html.contains("Skipped"));
+    assert!(html.contains("Verification at another fidelity"));
 }
 
 #[test]
