@@ -5,6 +5,8 @@
 #   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/.
+# Once every run is finished, the best design of each is verified in 3D (one `magevo verify` per
+# study, so the human design is simulated once per study), unless it already has verify/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 max_wall=${1:-0}
@@ -45,4 +47,16 @@ for entry in "${runs[@]}"; do
     # shellcheck disable=SC2086
     "$bin" optimize $args --out "$dir" -q "${wall[@]}" || true
   fi
+done
+# The runs are done: verify the best design of each finished one in 3D, one batch per study.
+for study in $(for entry in "${runs[@]}"; do d=${entry%%|*}; echo "${d%/*}"; done | uniq); do
+  [[ -n "$filter" && "results/$study/" != *"$filter"* ]] && continue
+  todo=()
+  for dir in results/"$study"/seed*; do
+    grep -q '"status": "finished"' "$dir/run.json" 2>/dev/null || continue
+    [ -f "$dir/verify/verify.json" ] || todo+=("$dir")
+  done
+  [ ${#todo[@]} -eq 0 ] && continue
+  echo "verify ${todo[*]}"
+  "$bin" verify "${todo[@]}" --dim 3 --top 1 || true
 done
