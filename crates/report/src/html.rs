@@ -492,9 +492,36 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
     }
     if !rows.is_empty() {
         let f = plot::design_arrows(&rows, &out.join("designs"))?;
+        let mut figures = vec![(f, "Best design of each group and the human design".into())];
+        // Per group with several seeds: every seed's best, best first (thesis Fig. 4.5).
+        for ((label, g), s) in groups.iter().zip(&slugs) {
+            let mut seeds: Vec<(f64, String, Vec<[f64; 2]>)> = g
+                .iter()
+                .filter_map(|r| {
+                    let d = r.best.as_ref()?;
+                    let fit = d.fitness_mm.or(run_best(r));
+                    Some((
+                        fit.unwrap_or(f64::NEG_INFINITY),
+                        format!("seed {}: {} mm", r.info.seed, mm(fit)),
+                        d.magnetization.clone(),
+                    ))
+                })
+                .collect();
+            if seeds.len() < 2 {
+                continue;
+            }
+            seeds.sort_by(|a, b| b.0.total_cmp(&a.0));
+            let mut seed_rows: Vec<(String, Vec<[f64; 2]>)> =
+                seeds.into_iter().map(|(_, l, m)| (l, m)).collect();
+            if let Some(m) = human_mag {
+                seed_rows.push((format!("human design: {} mm", mm(global_human)), m.clone()));
+            }
+            let f = plot::design_arrows(&seed_rows, &out.join(format!("designs_{s}")))?;
+            figures.push((f, format!("{label}: the best design of each seed")));
+        }
         sections.push(Section {
             title: "Designs".into(),
-            figures: vec![(f, "Best design of each group and the human design".into())],
+            figures,
             html: String::new(),
         });
     }
