@@ -124,7 +124,7 @@ fn report_from_two_groups() {
             "cmaes",
             2,
             1.2,
-            false,
+            true,
         ),
         make_run(&root.join("ga1"), "GA (thesis)", "ga", 1, 0.9, false),
         make_run(&root.join("ga2"), "GA <baseline>", "ga", 2, 0.8, false),
@@ -176,9 +176,11 @@ fn report_from_two_groups() {
     assert!(html.contains(&format!("{:.3}", g.best_mm.unwrap())));
     assert!(html.contains("2.630"));
     let imgs = html.matches("src=\"data:image/png;base64,").count();
-    // 3 fitness + compare + designs + field + 1 gait (only cma has gait files)
-    assert_eq!(imgs, 7, "{imgs} images");
-    assert_eq!(s.figures.len(), 7);
+    // 3 fitness + compare + designs + the CMA-ES seeds' designs + field + 1 gait (only the CMA-ES
+    // runs have gait files)
+    assert_eq!(imgs, 8, "{imgs} images");
+    assert_eq!(s.figures.len(), 8);
+    assert!(out.join("designs_cma_es_thesis.png").exists());
     for f in &s.figures {
         assert!(f.png.starts_with(&out) && f.png.exists() && f.svg.exists());
     }
