@@ -21,7 +21,8 @@ for s in 1 2 3 4 5; do runs+=("ga-thesis/seed$s|--preset thesis --algorithm ga -
 for s in 1 2 3 4 5; do runs+=("cmaes-restart-thesis/seed$s|--preset thesis --seed $s ${restart[*]}"); done
 for s in 1 2 3 4 5; do runs+=("cmaes-thesis-code/seed$s|--preset thesis-code --seed $s"); done
 for s in 1 2 3 4 5; do runs+=("ga-thesis-code/seed$s|--preset thesis-code --algorithm ga --seed $s"); done
-for s in 1 2 3 4 5; do runs+=("cmaes-restart-thesis-code/seed$s|--preset thesis-code --seed $s ${restart[*]}"); done
+# The published code judges the restart on generation 19's own best, not the best so far.
+for s in 1 2 3 4 5; do runs+=("cmaes-restart-thesis-code/seed$s|--preset thesis-code --seed $s ${restart[*]} --set restart.judge=generation"); done
 runs+=("cmaes-no-height/seed1|--preset thesis --seed 1 --set scenario.fitness.height_rule.rule=none")
 for s in 1 2 3; do runs+=("cmaes-direction/seed$s|--preset thesis --seed $s --set encoding.encoding=direction"); done
 for s in 1 2 3; do runs+=("cmaes-levels/seed$s|examples/experiment-levels.toml --seed $s"); done

@@ -83,7 +83,7 @@ pub use bounds::{BoundHandling, Bounds};
 pub use cmaes::{CmaEs, CmaEsOptions};
 pub use error::EvolveError;
 pub use ga::{Ga, GaOptions, Mutation};
-pub use restart::{RestartConfig, Restarting};
+pub use restart::{RestartConfig, Restarting, TargetJudge};
 pub use termination::TerminationReason;
 
 use serde::{Deserialize, Serialize};

@@ -63,13 +63,28 @@ pub enum RestartConfig {
     },
     /// The thesis's rule: restart if best > `target` after `by_generation` generations of a run.
     /// The thesis: target 0.5 mm (negated: −0.5), by_generation 20, max_restarts unbounded
-    /// (default here 9).
+    /// (default here 9). `judge` says which best is compared (default: the run's best so far).
     Target {
         target: f64,
         by_generation: u64,
         #[serde(default = "default_max_restarts")]
         max_restarts: u32,
+        #[serde(default)]
+        judge: TargetJudge,
     },
+}
+
+/// Which fitness the `target` restart rule compares with its target.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetJudge {
+    /// The run's best so far, by generation `by_generation` (the thesis text). Default.
+    #[default]
+    BestSoFar,
+    /// Only the best of generation `by_generation` itself (the published code, which tests
+    /// generation 19's own best): a run that found a good design earlier and then sampled worse
+    /// ones is restarted.
+    Generation,
 }
 
 /// SplitMix64 finaliser (Steele, Lea, Flood 2014).
@@ -238,7 +253,8 @@ impl Restarting {
     }
 
     /// Decide after a tell whether to restart; returns true if it did.
-    fn maybe_restart(&mut self) -> Result<bool, EvolveError> {
+    /// Decides, after a generation whose own best was `generation_best`, whether to restart.
+    fn maybe_restart(&mut self, generation_best: f64) -> Result<bool, EvolveError> {
         use TerminationReason::*;
         let inner_term = self.inner.get().termination();
         let total = self.total_evaluations();
@@ -274,9 +290,13 @@ impl Restarting {
                 target,
                 by_generation,
                 max_restarts,
+                judge,
             } => {
                 let inner = self.inner.get();
-                let missed = !matches!(inner.best(), Some((_, f)) if f <= *target);
+                let missed = match judge {
+                    TargetJudge::BestSoFar => !matches!(inner.best(), Some((_, f)) if f <= *target),
+                    TargetJudge::Generation => !(generation_best <= *target),
+                };
                 if inner.generation() == *by_generation && missed && self.restart < *max_restarts {
                     (true, None)
                 } else {
@@ -389,7 +409,7 @@ impl Optimizer for Restarting {
         r.best_so_far = self.best_f;
         r.best_so_far_x = self.best_x.clone();
         r.restart = Some(self.restart);
-        r.restarted = self.maybe_restart()?;
+        r.restarted = self.maybe_restart(r.best)?;
         Ok(r)
     }
 

@@ -308,7 +308,8 @@ fn config_serde_is_tagged_and_strict() {
         RestartConfig::Target {
             target: -0.5,
             by_generation: 20,
-            max_restarts: 9
+            max_restarts: 9,
+            judge: TargetJudge::BestSoFar,
         }
     );
     let r: RestartConfig = serde_json::from_str(r#"{"strategy":"none"}"#).unwrap();
@@ -404,6 +405,7 @@ fn restart_rules() {
             target: -1.0,
             by_generation: 4,
             max_restarts: 2,
+            judge: TargetJudge::BestSoFar,
         },
         3,
         None,
@@ -434,6 +436,7 @@ fn restart_rules() {
             target: -1.0,
             by_generation: 4,
             max_restarts: 2,
+            judge: TargetJudge::BestSoFar,
         },
         3,
         None,
@@ -536,4 +539,52 @@ fn cmaes_termination_criteria_fire() {
     }
     assert_eq!(es.termination(), Some(TerminationReason::MaxEvaluations));
     assert_eq!(es.evaluations(), 56);
+}
+
+/// The two judges of the target rule: a run whose best so far reached the target in generation 0
+/// but whose generation 3 did not is kept by `best-so-far` (the thesis text) and restarted by
+/// `generation` (the published code).
+#[test]
+fn target_rule_judges_best_so_far_or_the_generation() {
+    let restarts = |judge| {
+        let mut s = Solver::new(
+            &SolverConfig::default(),
+            &RestartConfig::Target {
+                target: -1.0,
+                by_generation: 4,
+                max_restarts: 1,
+                judge,
+            },
+            3,
+            None,
+            X0::Point(vec![1.0; 3]),
+            7,
+        )
+        .unwrap();
+        let mut at = vec![];
+        for _ in 0..6 {
+            let a = s.ask().unwrap();
+            let mut fit = vec![0.0; a.candidates.len()];
+            if a.generation == 0 {
+                fit[0] = -2.0;
+            }
+            if s.tell(a.generation, &fit).unwrap().restarted {
+                at.push(a.generation);
+            }
+        }
+        at
+    };
+    assert_eq!(restarts(TargetJudge::BestSoFar), Vec::<u64>::new());
+    assert_eq!(restarts(TargetJudge::Generation), vec![3]);
+    let r: RestartConfig = serde_json::from_str(
+        r#"{"strategy":"target","target":-0.5,"by_generation":20,"judge":"generation"}"#,
+    )
+    .unwrap();
+    assert!(matches!(
+        r,
+        RestartConfig::Target {
+            judge: TargetJudge::Generation,
+            ..
+        }
+    ));
 }

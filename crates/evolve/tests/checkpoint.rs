@@ -102,6 +102,7 @@ fn restarting_checkpoint_is_bit_exact() {
             target: -1.0,
             by_generation: 5,
             max_restarts: 4,
+            judge: TargetJudge::BestSoFar,
         },
         5,
         Some(Bounds::uniform(5, -1.0, 1.0).unwrap()),

@@ -471,10 +471,12 @@ impl Experiment {
                 target,
                 by_generation,
                 max_restarts,
+                judge,
             } if maximize => RestartConfig::Target {
                 target: -target,
                 by_generation: *by_generation,
                 max_restarts: *max_restarts,
+                judge: *judge,
             },
             other => other.clone(),
         }
