@@ -295,7 +295,10 @@ impl Restarting {
                 let inner = self.inner.get();
                 let missed = match judge {
                     TargetJudge::BestSoFar => !matches!(inner.best(), Some((_, f)) if f <= *target),
-                    TargetJudge::Generation => !(generation_best <= *target),
+                    // A NaN best (every candidate failed) misses the target too.
+                    TargetJudge::Generation => {
+                        generation_best.is_nan() || generation_best > *target
+                    }
                 };
                 if inner.generation() == *by_generation && missed && self.restart < *max_restarts {
                     (true, None)
