@@ -10,7 +10,7 @@ bin=${MAGEVO_BIN:-target/release/magevo}
 [ -x "$bin" ] || cargo build --release -p magevo
 dirs=()
 for study in cmaes-thesis ga-thesis cmaes-restart-thesis cmaes-thesis-code ga-thesis-code \
-             cmaes-restart-thesis-code cmaes-no-height cmaes-direction cmaes-levels cmaes-human-start; do
+             cmaes-restart-thesis-code cmaes-no-height cmaes-direction cmaes-levels cmaes-human-start cmaes-20hz; do
   for d in results/"$study"/seed*; do
     [ -f "$d/run.json" ] && dirs+=("$d")
   done

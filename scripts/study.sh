@@ -23,14 +23,21 @@ for s in 1 2 3 4 5; do runs+=("cmaes-thesis-code/seed$s|--preset thesis-code --s
 for s in 1 2 3 4 5; do runs+=("ga-thesis-code/seed$s|--preset thesis-code --algorithm ga --seed $s"); done
 # The published code judges the restart on generation 19's own best, not the best so far.
 for s in 1 2 3 4 5; do runs+=("cmaes-restart-thesis-code/seed$s|--preset thesis-code --seed $s ${restart[*]} --set restart.judge=generation"); done
-runs+=("cmaes-no-height/seed1|--preset thesis --seed 1 --set scenario.fitness.height_rule.rule=none")
+runs+=("cmaes-no-height/seed1|--preset thesis --seed 1 --set scenario.fitness.height_rule.rule=none|CMA-ES (thesis, no height rule)")
 for s in 1 2 3; do runs+=("cmaes-direction/seed$s|--preset thesis --seed $s --set encoding.encoding=direction"); done
 for s in 1 2 3; do runs+=("cmaes-levels/seed$s|examples/experiment-levels.toml --seed $s"); done
 # Beyond the thesis: a local search around the human design (does it have a faster neighbour?).
-for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --set x0=human --set sigma0=0.2"); done
+for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --set x0=human --set sigma0=0.2|CMA-ES (thesis, from the human design)"); done
+# Beyond the thesis: the field program is part of the design. Searched at 20 Hz, where the best
+# design of cmaes-thesis/seed4 walks 1.7x as far as at 10 Hz (results/field-sweep/).
+for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set scenario.field.frequency_hz=20|CMA-ES (thesis, 20 Hz)"); done
 for entry in "${runs[@]}"; do
-  dir="results/${entry%%|*}"
-  args="${entry#*|}"
+  # entry = "dir|arguments" or "dir|arguments|label" (a label where the default one, built from
+  # algorithm, restart rule, preset and encoding, would not tell the study apart in the report)
+  IFS='|' read -r dir args label <<< "$entry"
+  dir="results/$dir"
+  labelset=()
+  [ -n "$label" ] && labelset=(--set "label=\"$label\"")
   [[ -n "$filter" && "$dir" != *"$filter"* ]] && continue
   if [ -f "$dir/run.json" ] && grep -q '"status": "finished"' "$dir/run.json"; then continue; fi
   wall=()
@@ -43,10 +50,10 @@ for entry in "${runs[@]}"; do
     echo "resume $dir"
     "$bin" optimize --out "$dir" --resume -q "${wall[@]}" || true
   else
-    echo "start  $dir: magevo optimize $args --out $dir"
+    echo "start  $dir: magevo optimize $args ${labelset[*]} --out $dir"
     mkdir -p "$(dirname "$dir")"
     # shellcheck disable=SC2086
-    "$bin" optimize $args --out "$dir" -q "${wall[@]}" || true
+    "$bin" optimize $args "${labelset[@]}" --out "$dir" -q "${wall[@]}" || true
   fi
 done
 # The runs are done: verify the best design of each finished one in 3D, one batch per study.
