@@ -118,14 +118,7 @@ fn report_from_two_groups() {
     let root = keep.as_deref().unwrap_or(tmp.path());
     let runs = vec![
         make_run(&root.join("cma1"), "CMA-ES (thesis)", "cmaes", 1, 1.4, true),
-        make_run(
-            &root.join("cma2"),
-            "CMA-ES (thesis)",
-            "cmaes",
-            2,
-            1.2,
-            true,
-        ),
+        make_run(&root.join("cma2"), "CMA-ES (thesis)", "cmaes", 2, 1.2, true),
         make_run(&root.join("ga1"), "GA (thesis)", "ga", 1, 0.9, false),
         make_run(&root.join("ga2"), "GA <baseline>", "ga", 2, 0.8, false),
     ];
