@@ -171,11 +171,11 @@ fn rgb(c: [u8; 3]) -> RGBColor {
 }
 
 fn series_color(i: usize) -> RGBColor {
-    const C: [RGBColor; 10] = [
+    // Red is left out: it is the human design's line in every chart.
+    const C: [RGBColor; 9] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
         RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
         RGBColor(148, 103, 189),
         RGBColor(140, 86, 75),
         RGBColor(227, 119, 194),
@@ -276,7 +276,9 @@ fn no_data<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, why: 
     Ok(())
 }
 
-/// Per generation: (generation, mean, min, max) of best_so_far_mm over the runs that have it.
+/// Per generation: (generation, mean, min, max) of best_so_far_mm over the runs, at the
+/// generations every run has reached: while one seed is still running, the mean stops where it is
+/// instead of silently becoming a mean over fewer seeds.
 fn aggregate(runs: &[&[GenerationRow]]) -> Vec<(f64, f64, f64, f64)> {
     let mut by_gen: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
     for rows in runs {
@@ -291,6 +293,7 @@ fn aggregate(runs: &[&[GenerationRow]]) -> Vec<(f64, f64, f64, f64)> {
     }
     by_gen
         .into_iter()
+        .filter(|(_, v)| v.len() == runs.len())
         .map(|(g, v)| {
             let mean = v.iter().sum::<f64>() / v.len() as f64;
             let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
@@ -325,12 +328,17 @@ fn draw_fitness<DB: DrawingBackend>(
 ) -> R {
     let all: Vec<&[GenerationRow]> = runs.iter().map(|(_, r)| *r).collect();
     let agg = aggregate(&all);
-    let Some(xr) = finite_range(agg.iter().map(|a| a.0)) else {
+    let finite_rows = || {
+        all.iter()
+            .flat_map(|r| r.iter())
+            .filter(|r| r.best_so_far_mm.is_finite())
+    };
+    let Some(xr) = finite_range(finite_rows().map(|r| r.generation as f64)) else {
         return no_data(root, title, "no generations recorded");
     };
     let yr = finite_range(
-        agg.iter()
-            .flat_map(|a| [a.2, a.3])
+        finite_rows()
+            .map(|r| r.best_so_far_mm)
             .chain(human_mm.filter(|h| h.is_finite())),
     )
     .unwrap_or((0.0, 1.0));
@@ -373,7 +381,16 @@ fn draw_fitness<DB: DrawingBackend>(
                 agg.iter().map(|a| (a.0, a.1)),
                 BLACK.stroke_width(3),
             ))?
-            .label(format!("mean of {} seeds", runs.len()))
+            .label(match agg.last() {
+                Some(a) if a.0 < xr.1 => {
+                    format!(
+                        "mean of {} seeds (to generation {}, all seeds)",
+                        runs.len(),
+                        a.0
+                    )
+                }
+                _ => format!("mean of {} seeds", runs.len()),
+            })
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(3)));
     }
     finish_with_human(&mut chart, human_mm)
@@ -954,7 +971,34 @@ fn draw_filmstrip<DB: DrawingBackend>(
 
 #[cfg(test)]
 mod tests {
-    use super::frame_picks;
+    use super::{aggregate, frame_picks};
+    use crate::files::GenerationRow;
+
+    fn rows(n: u64, best: f64) -> Vec<GenerationRow> {
+        (0..n)
+            .map(|g| GenerationRow {
+                generation: g,
+                evaluations: 12 * (g + 1),
+                best_mm: best,
+                best_so_far_mm: best + g as f64,
+                mean_mm: 0.0,
+                sigma: None,
+                restart: 0,
+                failures: 0,
+                wall_s: g as f64,
+            })
+            .collect()
+    }
+
+    /// Regression: while one seed ran, the mean went on over the finished seeds only, under the
+    /// label "mean of N seeds".
+    #[test]
+    fn aggregate_stops_where_the_shortest_run_is() {
+        let (a, b) = (rows(5, 1.0), rows(3, 3.0));
+        let agg = aggregate(&[&a, &b]);
+        assert_eq!(agg.len(), 3);
+        assert_eq!(agg[2], (2.0, 4.0, 3.0, 5.0));
+    }
 
     #[test]
     fn frame_picks_skip_zero_and_mark_ended_rows() {
