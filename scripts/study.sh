@@ -56,6 +56,15 @@ for entry in "${runs[@]}"; do
     "$bin" optimize $args "${labelset[@]}" --out "$dir" -q "${wall[@]}" || true
   fi
 done
+# Thesis Fig. 3.2-3.3: does the best design found without the height rule walk, or only flip?
+# Its best and the human design simulated for 0.6 s (three times the fitness window), animated.
+nh=results/cmaes-no-height/seed1
+if grep -q '"status": "finished"' "$nh/run.json" 2>/dev/null && [ ! -f "$nh/long-0.6s/best/summary.json" ]; then
+  for d in "best:$nh/best.toml" "human:human"; do
+    "$bin" simulate --design "${d#*:}" --dim 2 --duration 0.6 --set fitness.height_rule.rule=none \
+      --animate 5 --out "$nh/long-0.6s/${d%%:*}" -q || true
+  done
+fi
 # The runs are done: verify the best design of each finished one in 3D, one batch per study.
 for study in $(for entry in "${runs[@]}"; do d=${entry%%|*}; echo "${d%/*}"; done | uniq); do
   [[ -n "$filter" && "results/$study/" != *"$filter"* ]] && continue
