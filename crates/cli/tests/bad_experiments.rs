@@ -183,16 +183,18 @@ fn set_of_an_unknown_scenario_key() {
 }
 
 /// Regression: `[cmaes] sigma0` (and the solver's population keys) used to be silently replaced by
-/// the top-level `sigma0` / `popsize`; naming them is now refused with the key to use.
+/// the top-level `sigma0` / `popsize`. They are now aliases of the top-level keys; a file that gives
+/// both with different values is refused, naming both.
 #[test]
-fn solver_keys_shadowed_by_top_level_keys_are_refused() {
-    let err = optimize_file("generations = 1\n[cmaes]\nsigma0 = 0.3\n", &[]);
+fn conflicting_solver_alias_and_top_level_key_are_refused() {
+    let err = optimize_file(
+        "generations = 1\nsigma0 = 1.0\n[cmaes]\nsigma0 = 0.3\n",
+        &[],
+    );
     assert_contains_all(
         &err,
-        &["bad_experiment.toml", "cmaes.sigma0", "top-level `sigma0`"],
+        &["bad_experiment.toml", "cmaes.sigma0", "`sigma0`", "1.0"],
     );
-    let err = optimize_file("generations = 1\n[ga]\npopulation = 8\n", &[]);
+    let err = optimize_file("generations = 1\npopsize = 12\n[ga]\npopulation = 8\n", &[]);
     assert_contains_all(&err, &["bad_experiment.toml", "ga.population", "`popsize`"]);
-    let err = optimize_file("generations = 1\n", &["--set", "cmaes.popsize=8"]);
-    assert_contains_all(&err, &["--set", "cmaes.popsize", "`popsize`"]);
 }

@@ -97,3 +97,51 @@ fn set_overrides_experiment_keys() {
     assert_eq!(g.rows.len(), 2);
     assert_eq!(g.f64s("evaluations"), vec![5.0, 10.0]);
 }
+
+/// The solver tables' `sigma0` / `popsize` / `population` are aliases of the top-level keys: named
+/// alone, in a file or by `--set`, they are what runs (they used to be silently overridden), and
+/// config.resolved.toml shows the applied value in both places, so it can be run again as it is.
+#[test]
+fn solver_aliases_set_the_top_level_keys() {
+    let d = tmp();
+    let f = write(
+        d.path(),
+        "alias.toml",
+        "objective = \"sphere:3\"\ngenerations = 1\n[cmaes]\nsigma0 = 0.25\n",
+    );
+    let out = d.path().join("run");
+    run_ok(
+        d.path(),
+        &[
+            "optimize",
+            s(&f),
+            "--set",
+            "cmaes.popsize=7",
+            "-q",
+            "--out",
+            s(&out),
+        ],
+    );
+    let resolved = out.join("config.resolved.toml");
+    let cfg: toml::Table = std::fs::read_to_string(&resolved).unwrap().parse().unwrap();
+    assert_eq!(cfg["sigma0"].as_float(), Some(0.25));
+    assert_eq!(cfg["cmaes"]["sigma0"].as_float(), Some(0.25));
+    assert_eq!(cfg["popsize"].as_integer(), Some(7));
+    assert_eq!(cfg["cmaes"]["popsize"].as_integer(), Some(7));
+    assert_eq!(
+        read_csv(&out.join("generations.csv")).f64s("evaluations"),
+        vec![7.0]
+    );
+    // The resolved file is a valid experiment file: the same run again.
+    let again = d.path().join("again");
+    run_ok(
+        d.path(),
+        &["optimize", s(&resolved), "-q", "--out", s(&again)],
+    );
+    for col in ["best_mm", "mean_mm", "sigma"] {
+        assert_eq!(
+            read_csv(&out.join("generations.csv")).f64s(col),
+            read_csv(&again.join("generations.csv")).f64s(col)
+        );
+    }
+}

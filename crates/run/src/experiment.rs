@@ -76,10 +76,11 @@ pub struct ExperimentConfig {
     /// Inline scenario keys, laid over `scenario_file`. Default: the walker in 2D.
     #[serde(default)]
     pub scenario: Table,
-    /// CMA-ES options beyond σ0 and λ (pycma's defaults).
+    /// CMA-ES options (pycma's defaults). Its `sigma0` and `popsize` are aliases of the top-level
+    /// `sigma0` and `popsize`, which are the values applied.
     #[serde(default)]
     pub cmaes: CmaEsOptions,
-    /// GA options beyond the population size.
+    /// GA options. Its `population` is an alias of the top-level `popsize`.
     #[serde(default)]
     pub ga: GaOptions,
     /// Restart strategy. For `target`, `target` is in the problem's own units (mm walked for a
@@ -149,24 +150,35 @@ step = 0.1
     Ok(parse_table(text, "preset")?)
 }
 
-/// Solver keys that the top-level keys decide (key, the top-level key to use instead). An
-/// experiment file or `--set` that names one is refused rather than silently overridden.
-const SHADOWED: [(&str, &str); 3] = [
+/// Solver keys that are aliases of top-level keys (key, the top-level key). The top-level key is
+/// the one applied; a layer that names only the alias sets the top-level key through it, and a layer
+/// that names both with different values is refused rather than silently resolved one way.
+const ALIASES: [(&str, &str); 3] = [
     ("cmaes.sigma0", "sigma0"),
     ("cmaes.popsize", "popsize"),
     ("ga.population", "popsize"),
 ];
 
-fn refuse_shadowed_keys(file_table: &Table, source: &str) -> Result<(), RunError> {
-    for (key, top) in SHADOWED {
+/// Moves the aliases named in one experiment-file layer to their top-level keys.
+fn resolve_aliases(layer: &mut Table, source: &str) -> Result<(), RunError> {
+    for (key, top) in ALIASES {
         let (section, name) = key.split_once('.').expect("dotted");
-        if let Some(v) = file_table.get(section).and_then(|t| t.get(name)) {
-            return Err(RunError::invalid(
-                source,
-                key,
-                v,
-                format!("not settable: set the top-level `{top}`"),
-            ));
+        let Some(v) = layer.get(section).and_then(|t| t.get(name)).cloned() else {
+            continue;
+        };
+        match layer.get(top) {
+            Some(t) if t != &v => {
+                return Err(RunError::invalid(
+                    source,
+                    key,
+                    &v,
+                    format!("the top-level `{top}` of the same file ({t}), which it stands for"),
+                ))
+            }
+            Some(_) => {}
+            None => {
+                layer.insert(top.to_string(), v);
+            }
         }
     }
     Ok(())
@@ -222,18 +234,8 @@ impl Experiment {
             }
             None => (Table::new(), "built-in".to_string(), None),
         };
-        refuse_shadowed_keys(&file_table, &source)?;
-        for s in &o.sets {
-            let key = s.split('=').next().unwrap_or("").trim();
-            if let Some((_, top)) = SHADOWED.iter().find(|(k, _)| *k == key) {
-                return Err(RunError::invalid(
-                    "--set",
-                    key,
-                    s,
-                    format!("not settable: set the top-level `{top}`"),
-                ));
-            }
-        }
+        let mut file_table = file_table;
+        resolve_aliases(&mut file_table, &source)?;
         // The preset named on the command line wins over one named in the file.
         let preset_name = preset
             .map(str::to_string)
@@ -276,7 +278,12 @@ impl Experiment {
         }
         table.insert("preset".into(), toml::Value::String(preset_name.clone()));
         for s in &o.sets {
-            apply_set(&mut table, s)?;
+            // `--set cmaes.sigma0=X` sets the top-level `sigma0` it stands for.
+            let (key, value) = s.split_once('=').unwrap_or((s.as_str(), ""));
+            match ALIASES.iter().find(|(k, _)| *k == key.trim()) {
+                Some((_, top)) => apply_set(&mut table, &format!("{top}={value}"))?,
+                None => apply_set(&mut table, s)?,
+            }
         }
         Self::from_table(table, &source, base_dir.as_deref(), true)
     }
@@ -308,8 +315,9 @@ impl Experiment {
                     file: source.into(),
                     message: e.to_string(),
                 })?;
-        // The top-level σ0 and population size are the ones applied; copy them into the solver
-        // tables so that config.resolved.toml shows what ran.
+        // The top-level σ0 and population size are the ones applied (the solver tables' keys are
+        // their aliases); copy them into the solver tables so that config.resolved.toml shows what
+        // ran.
         config.cmaes.sigma0 = config.sigma0;
         config.cmaes.popsize = Some(config.popsize);
         config.ga.population = config.popsize;
