@@ -39,36 +39,42 @@ enum Command {
         out: Option<PathBuf>,
     },
     /// Re-simulate the best designs of runs at another fidelity (e.g. --dim 3).
-    Verify {
-        /// The run directories (the seeds of a study are checked in one parallel batch, the
-        /// human design once).
-        #[arg(required = true, num_args = 1..)]
-        run_dirs: Vec<PathBuf>,
-        /// Dimension of the check (default 3).
-        #[arg(long, default_value_t = 3)]
-        dim: usize,
-        /// Number of best distinct designs to check.
-        #[arg(long, default_value_t = 3)]
-        top: usize,
-        /// Simulated time, s (default: the run's).
-        #[arg(long)]
-        duration: Option<f64>,
-        /// Further scenario overrides.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        sets: Vec<String>,
-        /// Parallel simulations (0 = one per core).
-        #[arg(long, default_value_t = 0)]
-        workers: usize,
-        /// Output directory (default: RUN_DIR/verify; one run directory only).
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    Verify(VerifyArgs),
     /// Measure engine throughput; prints JSON.
     Bench {
         /// Multiply the number of steps (0.1 for a quick look).
         #[arg(long, default_value_t = 1.0)]
         scale: f64,
     },
+}
+
+#[derive(clap::Args)]
+struct VerifyArgs {
+    /// The run directories (the seeds of a study are checked in one parallel batch, the
+    /// human design once).
+    #[arg(required = true, num_args = 1..)]
+    run_dirs: Vec<PathBuf>,
+    /// Dimension of the check (default 3).
+    #[arg(long, default_value_t = 3)]
+    dim: usize,
+    /// Number of best distinct designs to check.
+    #[arg(long, default_value_t = 3)]
+    top: usize,
+    /// Simulated time, s (default: the run's).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Further scenario overrides.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Parallel simulations (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    workers: usize,
+    /// Output directory (default: RUN_DIR/verify; one run directory only).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 #[derive(clap::Args)]
@@ -158,15 +164,7 @@ fn main() {
         Command::Simulate(a) => simulate(a),
         Command::Optimize(a) => optimize(a),
         Command::Report { run_dirs, out } => report(run_dirs, out),
-        Command::Verify {
-            run_dirs,
-            dim,
-            top,
-            duration,
-            sets,
-            workers,
-            out,
-        } => verify(run_dirs, dim, top, duration, sets, workers, out),
+        Command::Verify(a) => verify(a),
         Command::Bench { scale } => bench(scale),
     };
     if let Err(e) = result {
@@ -451,22 +449,42 @@ fn report(run_dirs: Vec<PathBuf>, out: Option<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-fn verify(
-    run_dirs: Vec<PathBuf>,
-    dim: usize,
-    top: usize,
-    duration: Option<f64>,
-    mut sets: Vec<String>,
-    workers: usize,
-    out: Option<PathBuf>,
-) -> Result<()> {
-    sets.insert(0, format!("dim={dim}"));
-    if let Some(d) = duration {
+fn verify(a: VerifyArgs) -> Result<()> {
+    let mut sets = a.sets;
+    sets.insert(0, format!("dim={}", a.dim));
+    if let Some(d) = a.duration {
         sets.insert(1, format!("duration_s={d}"));
     }
-    let executor = LocalExecutor::new(workers).map_err(anyhow::Error::msg)?;
-    let dirs: Vec<&std::path::Path> = run_dirs.iter().map(PathBuf::as_path).collect();
-    let all = magevo_run::verify::verify_runs(&dirs, &sets, top, out.as_deref(), &executor)?;
+    let executor = LocalExecutor::new(a.workers).map_err(anyhow::Error::msg)?;
+    let dirs: Vec<&std::path::Path> = a.run_dirs.iter().map(PathBuf::as_path).collect();
+    // A 3D check takes minutes per simulation: show how many are done from a second thread.
+    let progress = magevo_run::verify::VerifyProgress::default();
+    let pb = bar(
+        0,
+        a.quiet,
+        "{elapsed_precise} [{bar:30}] {pos}/{len} simulations",
+    );
+    let finished = AtomicBool::new(false);
+    let all = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !finished.load(Ordering::Relaxed) {
+                pb.set_length(progress.total.load(Ordering::Relaxed) as u64);
+                pb.set_position(progress.done.load(Ordering::Relaxed) as u64);
+                std::thread::sleep(std::time::Duration::from_millis(200));
+            }
+        });
+        let r = magevo_run::verify::verify_runs(
+            &dirs,
+            &sets,
+            a.top,
+            a.out.as_deref(),
+            &executor,
+            &progress,
+        );
+        finished.store(true, Ordering::Relaxed);
+        r
+    })?;
+    pb.finish_and_clear();
     for (dir, rows) in dirs.iter().zip(&all) {
         println!("{}", dir.display());
         println!("rank  search_mm  verify_mm  reason");

@@ -10,7 +10,7 @@ use magevo_report::files::{atomic_write, read_evaluations, write_trajectory};
 use magevo_scenario::{human_design, Scenario};
 use serde::Serialize;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, AtomicUsize};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Duration;
 
 /// One verified design.
@@ -47,6 +47,14 @@ struct RunToVerify<'a> {
     human_search_mm: f64,
 }
 
+/// How far a verification has come, for a progress display on another thread: `total` is set
+/// once the designs are chosen, `done` counts finished simulations.
+#[derive(Debug, Default)]
+pub struct VerifyProgress {
+    pub total: AtomicUsize,
+    pub done: AtomicUsize,
+}
+
 /// Re-simulates the `top` best distinct designs of `run_dir` (and the human design) with the
 /// scenario changed by `sets` (e.g. `dim=3`), writing `verify/` inside the run directory (or `out`).
 pub fn verify(
@@ -56,7 +64,8 @@ pub fn verify(
     out: Option<&Path>,
     executor: &dyn Executor,
 ) -> Result<Vec<VerifiedDesign>, RunError> {
-    let mut all = verify_runs(&[run_dir], sets, top, out, executor)?;
+    let progress = VerifyProgress::default();
+    let mut all = verify_runs(&[run_dir], sets, top, out, executor, &progress)?;
     Ok(all.pop().unwrap_or_default())
 }
 
@@ -69,6 +78,7 @@ pub fn verify_runs(
     top: usize,
     out: Option<&Path>,
     executor: &dyn Executor,
+    progress: &VerifyProgress,
 ) -> Result<Vec<Vec<VerifiedDesign>>, RunError> {
     if out.is_some() && run_dirs.len() > 1 {
         return Err(RunError::Other(
@@ -162,13 +172,9 @@ pub fn verify_runs(
         })
         .collect();
     let indices: Vec<Vec<f64>> = (0..jobs.len()).map(|i| vec![i as f64]).collect();
+    progress.total.store(jobs.len(), Ordering::Relaxed);
     let problem = DesignList { robots, jobs };
-    let results = executor.evaluate(
-        &problem,
-        &indices,
-        &AtomicBool::new(false),
-        &AtomicUsize::new(0),
-    );
+    let results = executor.evaluate(&problem, &indices, &AtomicBool::new(false), &progress.done);
     let mut next = 0;
     let mut all = Vec::with_capacity(runs.len());
     for run in &runs {
