@@ -166,8 +166,10 @@ fn resolve_aliases(layer: &mut Table, source: &str) -> Result<(), RunError> {
         let Some(v) = layer.get(section).and_then(|t| t.get(name)).cloned() else {
             continue;
         };
+        // 1 and 1.0 are the same value.
+        let number = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
         match layer.get(top) {
-            Some(t) if t != &v => {
+            Some(t) if t != &v && (number(t).is_none() || number(t) != number(&v)) => {
                 return Err(RunError::invalid(
                     source,
                     key,
