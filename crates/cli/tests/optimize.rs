@@ -307,6 +307,19 @@ fn bench_prints_json_cases() {
     assert!(names.iter().any(|n| n.contains("3d")), "{names:?}");
     assert!(names.iter().any(|n| n.contains("2d")), "{names:?}");
     assert!(v["cpus"].as_u64().is_some_and(|n| n > 0));
+    // One whole evaluation (scaled: 1% of 0.2 s), so the walk counts and not only the drop.
+    let e = &v["evaluation_2d"];
+    assert_eq!(e["particles"].as_u64(), Some(288), "{e}");
+    assert!(
+        (e["sim_time_s"].as_f64().unwrap() - 0.002).abs() < 1e-5,
+        "{e}"
+    );
+    assert!(
+        e["evaluations_per_hour_all_cores"]
+            .as_f64()
+            .is_some_and(|x| x > 0.0),
+        "{e}"
+    );
 }
 
 #[test]

@@ -25,6 +25,26 @@ pub struct BenchCase {
     pub per_thread: f64,
 }
 
+/// One whole evaluation as `optimize` makes it by default: the walker in 2D with the `thesis`
+/// preset (lattice sampling), the human design, walking for the full duration, so the time spent
+/// bent and in contact with the floor counts, not only the drop the step cases time.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvaluationBench {
+    /// Particles.
+    pub particles: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// particles × steps / wall.
+    pub particle_steps_per_s: f64,
+    /// Evaluations per hour with one per core (`cpus` / `wall_s` × 3600), ignoring the slowdown of
+    /// running them together (see `scaling_2d`).
+    pub evaluations_per_hour_all_cores: f64,
+}
+
 /// The whole report.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
@@ -38,6 +58,31 @@ pub struct BenchReport {
     pub scaling_3d: f64,
     /// All-core throughput / one-thread throughput, 2D.
     pub scaling_2d: f64,
+    /// One whole 2D evaluation, one thread.
+    pub evaluation_2d: EvaluationBench,
+}
+
+fn evaluation_2d(scale: f64, cpus: usize) -> Result<EvaluationBench, RunError> {
+    let scenario = Scenario::load(None, Some("thesis"), &["dim=2".to_string()])?;
+    let duration = scenario.config.duration_s * scale.min(1.0);
+    let scenario = Scenario::load(
+        None,
+        Some("thesis"),
+        &["dim=2".to_string(), format!("duration_s={duration}")],
+    )?;
+    let o = scenario.simulate(
+        &human_design(),
+        magevo_scenario::RunLimits::default(),
+        &mut magevo_scenario::NoObserver,
+    )?;
+    Ok(EvaluationBench {
+        particles: o.particles,
+        steps: o.steps,
+        sim_time_s: o.sim_time_s,
+        wall_s: o.wall_s,
+        particle_steps_per_s: o.particle_steps_per_s,
+        evaluations_per_hour_all_cores: cpus as f64 / o.wall_s * 3600.0,
+    })
 }
 
 fn walker(dim: usize) -> Result<Scenario, RunError> {
@@ -102,7 +147,8 @@ fn case(name: &str, dim: usize, steps: u64, threads: usize) -> Result<BenchCase,
     })
 }
 
-/// Runs the benchmark. `scale` multiplies the step counts (1.0: 3000 steps in 3D, 30 000 in 2D).
+/// Runs the benchmark. `scale` multiplies the step counts (1.0: 3000 steps in 3D, 30 000 in 2D,
+/// and the whole 0.2 s of the 2D evaluation; above 1 the evaluation stays whole).
 pub fn bench(scale: f64) -> Result<BenchReport, RunError> {
     let cpus = std::thread::available_parallelism()
         .map(|n| n.get())
@@ -127,5 +173,6 @@ pub fn bench(scale: f64) -> Result<BenchReport, RunError> {
         scaling_3d: all3.particle_steps_per_s / one3.particle_steps_per_s,
         scaling_2d: all2.particle_steps_per_s / one2.particle_steps_per_s,
         cases: vec![one3, all3, one2, all2],
+        evaluation_2d: evaluation_2d(scale, cpus)?,
     })
 }
