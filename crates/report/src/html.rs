@@ -617,22 +617,26 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
         let _ = writeln!(h, "<h3>{}</h3>", esc(&sum.label));
         h.push_str(
             "<table class=\"summary\">\n<tr><th>seeds</th><th>best (mm)</th><th>best seed</th>\
-             <th>mean of best at last generation (mm)</th><th>human (mm)</th><th>best / human</th>\
+             <th>mean of best at last generation (mm)</th><th>worst best (mm)</th><th>human (mm)</th>\
+             <th>best / human</th><th>seeds beating human</th>\
              <th>evaluations</th><th>failures</th><th>wall time</th></tr>\n",
         );
         let seeds: Vec<String> = sum.seeds.iter().map(|s| s.to_string()).collect();
         let _ = writeln!(
             h,
-            "<tr><td>{} ({})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n</table>",
+            "<tr><td>{} ({})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} of {}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n</table>",
             sum.seeds.len(),
             esc(&seeds.join(", ")),
             mm(sum.best_mm),
             sum.best_seed.map(|s| s.to_string()).unwrap_or_else(|| "–".into()),
             mm(sum.mean_last_best_mm),
+            mm(sum.worst_last_best_mm),
             mm(sum.human_mm),
             sum.best_over_human_pct
                 .map(|p| format!("{p:.1}%"))
                 .unwrap_or_else(|| "–".into()),
+            sum.seeds_beating_human,
+            sum.seeds.len(),
             sum.evaluations,
             sum.failures,
             duration(sum.wall_s),

@@ -165,6 +165,7 @@ fn report_from_two_groups() {
     assert!((pct - 100.0 * g.best_mm.unwrap() / 2.63).abs() < 1e-9);
     let html = std::fs::read_to_string(&s.html).unwrap();
     assert!(html.contains("<table class=\"summary\">"));
+    assert!(html.contains("<th>seeds beating human</th>") && html.contains("<td>2 of 2</td>"));
     assert!(html.contains("CMA-ES (thesis)") && html.contains("GA &lt;baseline&gt;"));
     assert!(html.contains(&format!("{:.3}", g.best_mm.unwrap())));
     assert!(html.contains("2.630"));
