@@ -111,8 +111,14 @@ fn streaming_writer_with_fixed_view() {
     }
     assert!(!gif.exists(), "GIF appears only on finish");
     let out = w.finish().unwrap();
-    assert_eq!(gif_frames(&gif).len(), 5);
+    let frames = gif_frames(&gif);
+    assert_eq!(frames.len(), 5);
     assert!(out.mp4.is_none() && out.mp4_note.unwrap().contains("ffmpeg"));
+    // The floor is drawn at floor_mm = 0.25, i.e. row 160 - (0.25 + 0.5) * 32 = 136, not at z = 0
+    // (row 144): row 140 is floor, row 130 background (left edge, away from the robot).
+    let px = |y: u32| frames[0].get_pixel(5, y).0;
+    assert_eq!(px(140), [225, 222, 215, 255]);
+    assert_eq!(px(130), [255, 255, 255, 255]);
 }
 
 #[cfg(unix)]
