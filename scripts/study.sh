@@ -5,8 +5,10 @@
 #   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/.
-# Once every run is finished, the best design of each is verified in 3D (one `magevo verify` per
-# study, so the human design is simulated once per study), unless it already has verify/.
+# After the runs, the no-height-rule seed's best is simulated for 0.6 s, and the best design of each
+# finished run is verified in 3D (one `magevo verify` per study, so the human design is simulated
+# once per study) unless it already has verify/. These steps are not cut by MAX_WALL_S, so they
+# only start while at least 30 minutes of it are left.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 max_wall=${1:-0}
@@ -14,6 +16,9 @@ filter=${2:-}
 bin=${MAGEVO_BIN:-target/release/magevo}
 [ -x "$bin" ] || cargo build --release -p magevo
 start=$(date +%s)
+time_left() { echo $(( max_wall - ($(date +%s) - start) )); }
+# The steps after the runs cannot be cut short: start them only with half an hour left.
+room_for_more() { [ "$max_wall" = 0 ] || [ "$(time_left)" -ge 1800 ]; }
 restart=(--set restart.strategy=target --set restart.target=0.5 --set restart.by_generation=20)
 runs=()
 for s in 1 2 3 4 5; do runs+=("cmaes-thesis/seed$s|--preset thesis --seed $s"); done
@@ -42,7 +47,7 @@ for entry in "${runs[@]}"; do
   if [ -f "$dir/run.json" ] && grep -q '"status": "finished"' "$dir/run.json"; then continue; fi
   wall=()
   if [ "$max_wall" != 0 ]; then
-    left=$(( max_wall - ($(date +%s) - start) ))
+    left=$(time_left)
     [ "$left" -le 0 ] && { echo "wall limit reached"; exit 0; }
     wall=(--max-wall "$left")
   fi
@@ -58,6 +63,7 @@ for entry in "${runs[@]}"; do
 done
 # Thesis Fig. 3.2-3.3: does the best design found without the height rule walk, or only flip?
 # Its best and the human design simulated for 0.6 s (three times the fitness window), animated.
+room_for_more || { echo "wall limit: the 0.6 s re-simulation and the 3D checks wait"; exit 0; }
 nh=results/cmaes-no-height/seed1
 if grep -q '"status": "finished"' "$nh/run.json" 2>/dev/null && [ ! -f "$nh/long-0.6s/best/summary.json" ]; then
   for d in "best:$nh/best.toml" "human:human"; do
@@ -74,6 +80,7 @@ for study in $(for entry in "${runs[@]}"; do d=${entry%%|*}; echo "${d%/*}"; don
     [ -f "$dir/verify/verify.json" ] || todo+=("$dir")
   done
   [ ${#todo[@]} -eq 0 ] && continue
+  room_for_more || { echo "wall limit: the remaining 3D checks wait"; exit 0; }
   echo "verify ${todo[*]}"
   "$bin" verify "${todo[@]}" --dim 3 --top 1 || true
 done
