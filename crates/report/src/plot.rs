@@ -419,9 +419,21 @@ fn finish_with_human<'a, DB: DrawingBackend + 'a>(
             .label(format!("human design ({h:.3} mm)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
     }
+    legend_box(chart, SeriesLabelPosition::LowerRight)
+}
+
+/// The legend box every line chart draws last.
+fn legend_box<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    position: SeriesLabelPosition,
+) -> R {
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        .position(position)
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .label_font(("sans-serif", 13))
@@ -715,14 +727,7 @@ fn draw_field<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &FieldSeries
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(180, 180, 180))
-        .label_font(("sans-serif", 13))
-        .draw()?;
-    Ok(())
+    legend_box(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -734,15 +739,15 @@ fn draw_field<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &FieldSeries
 /// t = 0 is left out: it only shows the strip before it drops.
 pub(crate) fn frame_picks(t_s: &[f64], t_max: f64, frames: usize) -> Vec<(f64, Option<usize>)> {
     let last = t_s.last().copied().unwrap_or(f64::NEG_INFINITY);
+    // Half a sample of slack, so that the last row finds the last sample.
+    let dt = if t_s.len() > 1 {
+        (last - t_s[0]) / (t_s.len() - 1) as f64
+    } else {
+        0.0
+    };
     (1..=frames)
         .map(|j| {
             let t = t_max * j as f64 / frames as f64;
-            // Half a sample of slack, so that the last row finds the last sample.
-            let dt = if t_s.len() > 1 {
-                (last - t_s[0]) / (t_s.len() - 1) as f64
-            } else {
-                0.0
-            };
             if t_s.is_empty() || t > last + 0.5 * dt {
                 return (t, None);
             }

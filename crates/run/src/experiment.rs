@@ -225,7 +225,7 @@ impl Experiment {
         preset: Option<&str>,
         o: &ExperimentOverrides,
     ) -> Result<Self, RunError> {
-        let (file_table, source, base_dir) = match path {
+        let (mut file_table, source, base_dir) = match path {
             Some(p) => {
                 let text = std::fs::read_to_string(p).map_err(RunError::io(p))?;
                 (
@@ -236,7 +236,6 @@ impl Experiment {
             }
             None => (Table::new(), "built-in".to_string(), None),
         };
-        let mut file_table = file_table;
         resolve_aliases(&mut file_table, &source)?;
         // The preset named on the command line wins over one named in the file.
         let preset_name = preset
