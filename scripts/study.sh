@@ -2,6 +2,7 @@
 # The design study of issue 5 (SPEC §6), in the order the issue gives, every run resumable:
 # a run with a checkpoint continues (--resume), a finished run is skipped, a new one starts.
 # Usage: scripts/study.sh [MAX_WALL_S] [FILTER]
+#        scripts/study.sh --list   (the run directories in study order, one per line; nothing runs)
 #   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/.
@@ -11,10 +12,12 @@
 # only start while at least 30 minutes of it are left.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+list_only=false
+[ "${1:-}" = --list ] && { list_only=true; shift; }
 max_wall=${1:-0}
 filter=${2:-}
 bin=${MAGEVO_BIN:-target/release/magevo}
-[ -x "$bin" ] || cargo build --release -p magevo
+$list_only || [ -x "$bin" ] || cargo build --release -p magevo
 start=$(date +%s)
 time_left() { echo $(( max_wall - ($(date +%s) - start) )); }
 # The steps after the runs cannot be cut short: start them only with half an hour left.
@@ -36,6 +39,10 @@ for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --
 # Beyond the thesis: the field program is part of the design. Searched at 20 Hz, where the best
 # design of cmaes-thesis/seed4 walks 1.7x as far as at 10 Hz (results/field-sweep/).
 for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set scenario.field.frequency_hz=20|CMA-ES (thesis, 20 Hz)"); done
+if $list_only; then
+  for entry in "${runs[@]}"; do echo "results/${entry%%|*}"; done
+  exit 0
+fi
 for entry in "${runs[@]}"; do
   # entry = "dir|arguments" or "dir|arguments|label" (a label where the default one, built from
   # algorithm, restart rule, preset and encoding, would not tell the study apart in the report)
