@@ -34,6 +34,8 @@ for s in 1 2 3 4 5; do runs+=("cmaes-restart-thesis-code/seed$s|--preset thesis-
 runs+=("cmaes-no-height/seed1|--preset thesis --seed 1 --set scenario.fitness.height_rule.rule=none|CMA-ES (thesis, no height rule)")
 for s in 1 2 3; do runs+=("cmaes-direction/seed$s|--preset thesis --seed $s --set encoding.encoding=direction"); done
 for s in 1 2 3; do runs+=("cmaes-levels/seed$s|examples/experiment-levels.toml --seed $s"); done
+# Beyond the thesis: the field's frequency (5-30 Hz) searched as a 19th gene with the body.
+for s in 1 2 3; do runs+=("cmaes-cofield/seed$s|examples/experiment-cofield.toml --seed $s"); done
 # Beyond the thesis: a local search around the human design (does it have a faster neighbour?).
 for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --set x0=human --set sigma0=0.2|CMA-ES (thesis, from the human design)"); done
 # Beyond the thesis: the field program is part of the design. Searched at 20 Hz, where the best

@@ -146,6 +146,9 @@ class Design:
     magnetization: list
     fitness_mm: Optional[float] = None
     source: Optional[str] = None
+    # The values of the scenario keys searched with the magnetization (`search_keys`), e.g.
+    # {"field.frequency_hz": 19.2}; `simulate` applies them under its own overrides.
+    settings: dict = field(default_factory=dict)
 
     @classmethod
     def from_json(cls, text: str) -> "Design":
@@ -156,6 +159,7 @@ class Design:
             magnetization=[list(m) for m in d["magnetization"]],
             fitness_mm=d.get("fitness_mm"),
             source=d.get("source"),
+            settings={k: float(v) for k, v in d.get("settings", {}).items()},
         )
 
     def to_json(self) -> str:
@@ -166,6 +170,7 @@ class Design:
                 "vector": [float(v) for v in self.vector],
                 "magnetization": [[float(a), float(b)] for a, b in self.magnetization],
                 "source": self.source,
+                "settings": {k: float(v) for k, v in self.settings.items()},
             }
         )
 
@@ -237,6 +242,17 @@ def _magnetization(design: DesignArg, scenario: Scenario):
     return _core.parse_design_arg(_numbers(design), segments)
 
 
+def _design_sets(design: DesignArg) -> list:
+    """The scenario overrides a design carries (a design file's `[settings]`)."""
+    if isinstance(design, Design):
+        return [f"{k}={toml_value(v)}" for k, v in design.settings.items()]
+    if isinstance(design, os.PathLike):
+        design = os.fspath(design)
+    if isinstance(design, str):
+        return list(_core.design_overrides(design))
+    return []
+
+
 def _numbers(v) -> str:
     return ",".join(repr(float(x)) for x in np.asarray(v, dtype=np.float64).ravel())
 
@@ -268,7 +284,8 @@ def simulate(
         pre.append(f"dim={int(dim)}")
     if duration is not None:
         pre.append(f"duration_s={toml_value(float(duration))}")
-    all_sets = pre + _sets(sets, overrides)
+    # A design's searched keys lie under the caller's own overrides, which win.
+    all_sets = _design_sets(design) + pre + _sets(sets, overrides)
     if isinstance(scenario, Scenario):
         if all_sets or preset is not None:
             scenario = Scenario.from_toml(scenario.to_toml(), scenario.source, None, all_sets)

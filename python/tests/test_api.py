@@ -167,6 +167,16 @@ def test_files_round_trip(tmp_path):
     assert magevo.read_design(tmp_path / "d.toml") == d
     r = magevo.simulate(design=tmp_path / "d.toml", **SHORT)
     assert r.summary["design"] == str(tmp_path / "d.toml")
+    # A design with searched keys carries their values; simulate applies them under its overrides.
+    hz = magevo.Design(encoding="components", vector=[0.5] * 19, magnetization=[[0.5, 0.5]] * 9,
+                       settings={"field.frequency_hz": 15.0})
+    magevo.write_design(tmp_path / "hz.toml", hz)
+    assert magevo.read_design(tmp_path / "hz.toml") == hz
+    at15 = magevo.simulate(design=tmp_path / "hz.toml", **SHORT).summary["fitness_mm"]
+    assert magevo.simulate(design=hz, **SHORT).summary["fitness_mm"] == at15
+    assert magevo.simulate(design=d, field__frequency_hz=15.0, **SHORT).summary["fitness_mm"] == at15
+    assert magevo.simulate(design=hz, field__frequency_hz=10.0, **SHORT).summary["fitness_mm"] == \
+        r.summary["fitness_mm"]
     (tmp_path / "bad.toml").write_text('encoding = "components"\nvector = [1]\nmagnetization = 3\n')
     with pytest.raises(magevo.MagevoError, match="bad.toml"):
         magevo.read_design(tmp_path / "bad.toml")

@@ -216,7 +216,15 @@ fn bar(len: u64, quiet: bool, template: &str) -> ProgressBar {
 }
 
 fn simulate(a: SimulateArgs) -> Result<()> {
-    let mut sets = Vec::new();
+    // A design found with searched scenario keys (the field's frequency, say) is simulated with
+    // their values, unless a flag or `--set` names the key again.
+    let mut sets = match &a.design {
+        Some(d) => magevo_run::simulate::design_overrides(d)?,
+        None => Vec::new(),
+    };
+    if !a.quiet && !sets.is_empty() {
+        eprintln!("the design file sets {}", sets.join(", "));
+    }
     if let Some(d) = a.dim {
         sets.push(format!("dim={d}"));
     }

@@ -198,3 +198,50 @@ fn conflicting_solver_alias_and_top_level_key_are_refused() {
     let err = optimize_file("generations = 1\npopsize = 12\n[ga]\npopulation = 8\n", &[]);
     assert_contains_all(&err, &["bad_experiment.toml", "ga.population", "`popsize`"]);
 }
+
+/// A searched scenario key (`search_keys`) that is no real of the scenario, an empty range, a
+/// range end the scenario refuses, a key searched twice, or keys on a test function: each named
+/// with its entry, key and value.
+#[test]
+fn bad_search_keys() {
+    let key = |k: &str, lo: f64, hi: f64| {
+        format!("[[search_keys]]\nkey = \"{k}\"\nlower = {lo:?}\nupper = {hi:?}\n")
+    };
+    let g = "generations = 1\n";
+    let err = optimize_file(&format!("{g}{}", key("field.frequncy_hz", 5.0, 30.0)), &[]);
+    assert_contains_all(
+        &err,
+        &[
+            "bad_experiment.toml",
+            "search_keys[0].key",
+            "field.frequncy_hz",
+            "real",
+        ],
+    );
+    let err = optimize_file(&format!("{g}{}", key("robot.segments", 5.0, 30.0)), &[]);
+    assert_contains_all(&err, &["search_keys[0].key", "robot.segments"]);
+    let err = optimize_file(&format!("{g}{}", key("field.frequency_hz", 30.0, 5.0)), &[]);
+    assert_contains_all(&err, &["search_keys[0].upper", "5"]);
+    let err = optimize_file(&format!("{g}{}", key("field.frequency_hz", 0.0, 30.0)), &[]);
+    assert_contains_all(&err, &["search_keys[0].lower", "frequency_hz", "> 0"]);
+    let twice = format!(
+        "{g}{}{}",
+        key("field.frequency_hz", 5.0, 30.0),
+        key("field.frequency_hz", 5.0, 10.0)
+    );
+    let err = optimize_file(&twice, &[]);
+    assert_contains_all(&err, &["search_keys[1].key", "once"]);
+    let err = optimize_file(
+        &format!(
+            "{g}objective = \"sphere:3\"\n{}",
+            key("field.frequency_hz", 5.0, 30.0)
+        ),
+        &[],
+    );
+    assert_contains_all(&err, &["search_keys[0]", "test-function"]);
+    let err = optimize_file(
+        &format!("{g}[[search_keys]]\nkey = \"field.frequency_hz\"\nlower = 5.0\n"),
+        &[],
+    );
+    assert_contains_all(&err, &["bad_experiment.toml", "upper"]);
+}

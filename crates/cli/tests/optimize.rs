@@ -425,3 +425,84 @@ fn verify_several_runs_shares_the_human() {
     );
     assert!(err.contains("--out"), "{err}");
 }
+
+/// A scenario key searched with the magnetization (`search_keys`): one more gene, a value in range
+/// per candidate, the best's value in best.toml, which `simulate --design` applies (reproducing the
+/// run's fitness) and `verify` records.
+#[test]
+fn field_frequency_searched_with_the_magnetization() {
+    let d = tmp();
+    let exp = write(
+        d.path(),
+        "cofield.toml",
+        "[[search_keys]]\nkey = \"field.frequency_hz\"\nlower = 5.0\nupper = 30.0\n",
+    );
+    let out = tiny_run(d.path(), "cofield", &[s(&exp)]);
+    check_run_dir(&out, 2, 4, 19);
+    let run = read_json(&out.join("run.json"));
+    assert!(
+        run["label"]
+            .as_str()
+            .unwrap()
+            .contains("field.frequency_hz"),
+        "{run:#}"
+    );
+    let cfg = std::fs::read_to_string(out.join("config.resolved.toml")).unwrap();
+    assert!(cfg.contains("search_keys"), "{cfg}");
+    // The gene maps onto [5, 30] Hz; CMA-ES starts it at the scenario's own 10 Hz (gene -0.6).
+    let genes: Vec<f64> = read_jsonl(&out.join("evaluations.jsonl"))
+        .iter()
+        .map(|e| e["design"][18].as_f64().unwrap())
+        .collect();
+    assert!(genes.iter().any(|g| (g + 0.6).abs() > 1e-6), "{genes:?}");
+    let best: toml::Table = std::fs::read_to_string(out.join("best.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let hz = best["settings"]["field.frequency_hz"].as_float().unwrap();
+    assert!((5.0..=30.0).contains(&hz), "{best:#?}");
+    let gene = best["vector"].as_array().unwrap()[18].as_float().unwrap();
+    let expected = 5.0 + 12.5 * (gene + 1.0);
+    assert!(
+        gene.abs() > 1.0 || (hz - expected).abs() < 1e-9,
+        "{hz} vs {expected}"
+    );
+
+    // simulate --design best.toml runs at the design's frequency and reproduces the fitness.
+    let sim = d.path().join("sim_best");
+    let o = run_ok(
+        d.path(),
+        &sim2d(
+            "0.01",
+            &["--design", s(&out.join("best.toml")), "--out", s(&sim)],
+        ),
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("field.frequency_hz="), "{stderr}");
+    let g = read_csv(&out.join("generations.csv"));
+    let run_best = *g.f64s("best_so_far_mm").last().unwrap();
+    let f = read_json(&sim.join("summary.json"))["fitness_mm"]
+        .as_f64()
+        .unwrap();
+    assert_eq!(f, run_best, "simulate --design best.toml vs the run's best");
+
+    // verify records the design's frequency beside its fitness.
+    run_ok(
+        d.path(),
+        &[
+            "verify",
+            s(&out),
+            "--dim",
+            "2",
+            "--top",
+            "1",
+            "--duration",
+            "0.01",
+        ],
+    );
+    let v = read_json(&out.join("verify").join("verify.json"));
+    let rank1 = &v["designs"][0];
+    assert_eq!(rank1["rank"], 1, "{v:#}");
+    assert_eq!(rank1["settings"]["field.frequency_hz"].as_f64(), Some(hz));
+    assert_eq!(rank1["verify_fitness_mm"].as_f64(), Some(run_best));
+}

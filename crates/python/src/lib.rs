@@ -15,7 +15,8 @@
 use magevo_evolve::{Bounds, Optimizer, RestartConfig, Solver, SolverConfig, X0};
 use magevo_run::executor::{evaluate_guarded, Executor, LocalExecutor};
 use magevo_run::optimize::{initial_point, problem_of, RunObserver, RunSummary};
-use magevo_run::problem::{Evaluation, Problem, RobotProblem};
+use magevo_run::problem::{Evaluation, Problem};
+use magevo_run::rundir::HumanReference;
 use magevo_run::{Experiment, ExperimentOverrides, OptimizeOptions, RunError};
 use magevo_scenario::{human_design, NoObserver, RunLimits, Scenario, TrajectoryRow};
 use pyo3::create_exception;
@@ -194,6 +195,13 @@ fn py_human_design() -> Vec<[f64; 2]> {
     human_design()
 }
 
+/// The scenario overrides (`key=value`) a `--design` argument carries: a design file's
+/// `[settings]`, the values of the scenario keys searched with it; empty otherwise.
+#[pyfunction]
+fn design_overrides(arg: &str) -> PyResult<Vec<String>> {
+    magevo_run::simulate::design_overrides(arg).map_err(err)
+}
+
 /// Reads a `--design` argument exactly as `magevo simulate --design` does: "human", a design
 /// file, or comma-separated values. Returns (magnetization, label).
 #[pyfunction]
@@ -360,35 +368,18 @@ fn eval_from_py(obj: &Bound<'_, PyAny>) -> PyResult<Evaluation> {
     })
 }
 
-/// Evaluates the human design whatever the candidate (it is not in every encoding); the run
-/// directory's reference line.
-struct HumanReference(RobotProblem);
-
-impl Problem for HumanReference {
-    fn dimension(&self) -> usize {
-        0
-    }
-    fn bounds(&self) -> Option<Bounds> {
-        None
-    }
-    fn maximize(&self) -> bool {
-        true
-    }
-    fn evaluate(&self, _x: &[f64], cancel: &AtomicBool) -> Evaluation {
-        self.0.simulate_design(&human_design(), cancel)
-    }
+fn human_problem(exp: &Experiment) -> PyResult<HumanReference> {
+    HumanReference::of(exp).ok_or_else(|| msg_err("the human design needs a robot experiment"))
 }
 
-fn human_problem(exp: &Experiment) -> PyResult<HumanReference> {
-    let scenario = exp
-        .scenario
-        .clone()
-        .ok_or_else(|| msg_err("the human design needs a robot experiment"))?;
-    Ok(HumanReference(RobotProblem {
-        scenario,
-        encoding: exp.config.encoding.clone(),
-        timeout: Duration::from_secs_f64(exp.config.eval_timeout_s),
-    }))
+impl PyExperiment {
+    fn design(&self, x: &[f64]) -> PyResult<magevo_scenario::Design> {
+        self.inner
+            .design_space()
+            .ok_or_else(|| msg_err("a test-function experiment has no design to decode"))?
+            .decode(x)
+            .map_err(msg_err)
+    }
 }
 
 #[pymethods]
@@ -526,18 +517,16 @@ impl PyExperiment {
         Ok(problem_of(&self.inner).map_err(err)?.maximize())
     }
 
-    /// Decodes a design vector into per-segment (y, z) magnetizations (robots only).
+    /// Decodes a design vector into per-segment (y, z) magnetizations (robots only). The values
+    /// of searched scenario keys, if any, are in `decode_settings`.
     fn decode(&self, x: Vec<f64>) -> PyResult<Vec<[f64; 2]>> {
-        let s = self
-            .inner
-            .scenario
-            .as_ref()
-            .ok_or_else(|| msg_err("a test-function experiment has no design to decode"))?;
-        self.inner
-            .config
-            .encoding
-            .decode(&x, s.config.robot.segments)
-            .map_err(msg_err)
+        Ok(self.design(&x)?.magnetization)
+    }
+
+    /// The values of the experiment's searched scenario keys in a design vector, as
+    /// (key, value) pairs in the order of `search_keys` (empty when none are searched).
+    fn decode_settings(&self, x: Vec<f64>) -> PyResult<Vec<(String, f64)>> {
+        Ok(self.design(&x)?.settings)
     }
 
     /// Evaluates one design vector (the run's problem, panics caught). Returns the wire tuple.
@@ -1046,6 +1035,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CancelFlag>()?;
     m.add_function(wrap_pyfunction!(py_human_design, m)?)?;
     m.add_function(wrap_pyfunction!(parse_design_arg, m)?)?;
+    m.add_function(wrap_pyfunction!(design_overrides, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_resolved, m)?)?;
     m.add_function(wrap_pyfunction!(optimize, m)?)?;

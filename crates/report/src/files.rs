@@ -16,7 +16,7 @@
 //! | `gait/human_trajectory.csv`| [`write_trajectory`]  | no       |
 
 use serde::{Deserialize, Deserializer, Serialize};
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fmt::Write as _;
 use std::fs;
 use std::io::{self, Write};
@@ -773,6 +773,10 @@ pub struct DesignFile {
     /// Where it came from (run dir, generation, ...).
     #[serde(default)]
     pub source: Option<String>,
+    /// The values of the scenario keys searched with the magnetization (`[settings]`, e.g.
+    /// `"field.frequency_hz" = 19.2`); `simulate --design` applies them. Empty for most designs.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub settings: BTreeMap<String, f64>,
 }
 
 /// Writes a design file (TOML) atomically.

@@ -1,7 +1,9 @@
 //! The self-contained HTML report (`magevo report RUN_DIR... --out DIR`): built from run
 //! directories alone.
 
-use crate::files::{atomic_write, read_run_dir, FileError, GenerationRow, RunDir, Trajectory};
+use crate::files::{
+    atomic_write, read_run_dir, DesignFile, FileError, GenerationRow, RunDir, Trajectory,
+};
 use crate::plot::{self, PlotError, PlotFiles};
 use base64::Engine as _;
 use std::fmt::Write as _;
@@ -119,6 +121,19 @@ fn last_best(rows: &[GenerationRow]) -> Option<f64> {
         .rev()
         .map(|r| r.best_so_far_mm)
         .find(|v| v.is_finite())
+}
+
+/// A design's searched scenario keys for a figure label: "" or " at field.frequency_hz = 18.35".
+fn settings_text(d: &DesignFile) -> String {
+    if d.settings.is_empty() {
+        return String::new();
+    }
+    let pairs: Vec<String> = d
+        .settings
+        .iter()
+        .map(|(k, v)| format!("{k} = {v:.2}"))
+        .collect();
+    format!(" at {}", pairs.join(", "))
 }
 
 fn run_best(r: &RunDir) -> Option<f64> {
@@ -476,7 +491,12 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
                 let d = r.best.as_ref().expect("filtered");
                 let fit = d.fitness_mm.or(run_best(r));
                 rows.push((
-                    format!("{label} best (seed {}): {} mm", r.info.seed, mm(fit)),
+                    format!(
+                        "{label} best (seed {}): {} mm{}",
+                        r.info.seed,
+                        mm(fit),
+                        settings_text(d)
+                    ),
                     d.magnetization.clone(),
                 ));
             }
@@ -502,7 +522,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
                     let fit = d.fitness_mm.or(run_best(r));
                     Some((
                         fit.unwrap_or(f64::NEG_INFINITY),
-                        format!("seed {}: {} mm", r.info.seed, mm(fit)),
+                        format!("seed {}: {} mm{}", r.info.seed, mm(fit), settings_text(d)),
                         d.magnetization.clone(),
                     ))
                 })

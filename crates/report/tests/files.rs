@@ -270,12 +270,14 @@ fn design_round_trip_and_errors() {
         vector: human().iter().flatten().copied().collect(),
         magnetization: human(),
         source: Some("run seed 3, generation 57".into()),
+        settings: [("field.frequency_hz".to_string(), 19.5)].into(),
     };
     write_design(&p, &d).unwrap();
     assert_eq!(read_design(&p).unwrap(), d);
     let d2 = DesignFile {
         fitness_mm: None,
         source: None,
+        settings: Default::default(),
         ..d.clone()
     };
     write_design(&p, &d2).unwrap();

@@ -96,6 +96,8 @@ fn make_run(
                 .map(|i| [0.1 * i as f64 - 0.4, 0.8 - 0.15 * i as f64])
                 .collect(),
             source: None,
+            // One searched scenario key, shown beside the design in the figures.
+            settings: [("field.frequency_hz".to_string(), 18.25)].into(),
         };
         write_design(&dir.join(BEST_FILE), &design).unwrap();
         let t: Vec<f64> = (0..300).map(|k| k as f64 * 0.002).collect();
@@ -175,6 +177,11 @@ fn report_from_two_groups() {
     assert_eq!(imgs, 8, "{imgs} images");
     assert_eq!(s.figures.len(), 8);
     assert!(out.join("designs_cma_es_thesis.png").exists());
+    let designs = std::fs::read_to_string(out.join("designs.svg")).unwrap();
+    assert!(
+        designs.contains("at field.frequency_hz = 18.25"),
+        "the searched key's value is not shown"
+    );
     for f in &s.figures {
         assert!(f.png.starts_with(&out) && f.png.exists() && f.svg.exists());
     }

@@ -8,7 +8,7 @@
 use crate::error::RunError;
 use magevo_evolve::{CmaEsOptions, GaOptions, RestartConfig, SolverConfig};
 use magevo_scenario::overrides::{self, apply_set, merge, parse_table};
-use magevo_scenario::{Encoding, Scenario, PRESETS};
+use magevo_scenario::{DesignSpace, Encoding, Scenario, SearchKey, PRESETS};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use toml::Table;
@@ -57,6 +57,11 @@ pub struct ExperimentConfig {
     /// How a vector of reals becomes a design. Default `{ encoding = "components" }`.
     #[serde(default)]
     pub encoding: Encoding,
+    /// Real-valued scenario keys searched together with the magnetization, one gene each after
+    /// the encoding's (e.g. `[[search_keys]] key = "field.frequency_hz", lower = 5, upper = 30`).
+    /// The best design's values are written into `best.toml`. Default: none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub search_keys: Vec<SearchKey>,
     /// Parallel evaluations; 0 (default) means one per core.
     #[serde(default)]
     pub workers: usize,
@@ -420,6 +425,7 @@ impl Experiment {
         if let Err(e) = c.encoding.validate() {
             return Err(RunError::invalid(f, "encoding", c.encoding.name(), e));
         }
+        self.validate_search_keys()?;
         if let Some(obj) = &c.objective {
             crate::problem::parse_objective(obj)
                 .map_err(|e| RunError::invalid(f, "objective", obj, e))?;
@@ -430,6 +436,69 @@ impl Experiment {
             }
         }
         Ok(())
+    }
+
+    /// Each searched key must name a real of the scenario, have a range, and give a valid
+    /// scenario at both ends of it (so that no candidate fails for a reason known in advance).
+    fn validate_search_keys(&self) -> Result<(), RunError> {
+        let f = self.source.as_str();
+        for (i, k) in self.config.search_keys.iter().enumerate() {
+            let at = |field: &str| format!("search_keys[{i}].{field}");
+            let Some(scenario) = &self.scenario else {
+                return Err(RunError::invalid(
+                    f,
+                    &at("key"),
+                    &k.key,
+                    "no searched keys: a test-function objective has no scenario",
+                ));
+            };
+            if scenario.real_at(&k.key).is_none() {
+                return Err(RunError::invalid(
+                    f,
+                    &at("key"),
+                    &k.key,
+                    "a dotted scenario key whose value is a real, e.g. field.frequency_hz",
+                ));
+            }
+            if self.config.search_keys[..i].iter().any(|o| o.key == k.key) {
+                return Err(RunError::invalid(
+                    f,
+                    &at("key"),
+                    &k.key,
+                    "each key searched once",
+                ));
+            }
+            if !(k.lower.is_finite() && k.upper.is_finite() && k.lower < k.upper) {
+                return Err(RunError::invalid(
+                    f,
+                    &at("upper"),
+                    k.upper,
+                    format!("finite, and above lower = {}", k.lower),
+                ));
+            }
+            for (end, v) in [("lower", k.lower), ("upper", k.upper)] {
+                scenario
+                    .with_overrides(&[format!("{}={v:?}", k.key)], f)
+                    .map_err(|e| {
+                        RunError::invalid(
+                            f,
+                            &at(end),
+                            v,
+                            format!("a value the scenario accepts: {e}"),
+                        )
+                    })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// What the optimizer searches, for a robot experiment.
+    pub fn design_space(&self) -> Option<DesignSpace> {
+        self.scenario.as_ref().map(|s| DesignSpace {
+            encoding: self.config.encoding.clone(),
+            search_keys: self.config.search_keys.clone(),
+            segments: s.config.robot.segments,
+        })
     }
 
     /// The label that groups this run's seeds in a report.
@@ -454,7 +523,12 @@ impl Experiment {
             Some(o) => format!(", {o}"),
             None => String::new(),
         };
-        format!("{alg}{restart} ({}{enc}{target})", c.preset)
+        let keys: String = c
+            .search_keys
+            .iter()
+            .map(|k| format!(", + {}", k.key))
+            .collect();
+        format!("{alg}{restart} ({}{enc}{keys}{target})", c.preset)
     }
 
     /// The optimizer's configuration: σ0, λ and the budget applied; the driver counts generations

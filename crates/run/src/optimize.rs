@@ -114,15 +114,33 @@ pub fn problem_of(exp: &Experiment) -> Result<Box<dyn Problem>, RunError> {
         .expect("a robot experiment has a scenario");
     Ok(Box::new(RobotProblem {
         scenario,
-        encoding: exp.config.encoding.clone(),
+        space: exp
+            .design_space()
+            .expect("a robot experiment has a design space"),
         timeout: Duration::from_secs_f64(exp.config.eval_timeout_s),
     }))
 }
 
 /// The first mean (CMA-ES) or the centre of the initial population, as the experiment asks for it.
+/// "zero" and "human" name the magnetization; the searched keys start at the scenario's own
+/// values, so that a search begins from the field (say) the scenario describes.
 pub fn initial_point(exp: &Experiment, problem: &dyn Problem) -> Result<X0, RunError> {
     let n = problem.dimension();
     let f = &exp.source;
+    let key_genes: Vec<f64> = match &exp.scenario {
+        Some(s) => exp
+            .config
+            .search_keys
+            .iter()
+            .map(|k| k.gene(s.real_at(&k.key).unwrap_or(k.lower)))
+            .collect(),
+        None => Vec::new(),
+    };
+    let with_key_genes = |mut v: Vec<f64>| {
+        v.extend_from_slice(&key_genes);
+        X0::Point(v)
+    };
+    let magnetization_genes = n - key_genes.len();
     Ok(match &exp.config.x0 {
         X0Config::Point(v) => {
             if v.len() != n {
@@ -138,7 +156,7 @@ pub fn initial_point(exp: &Experiment, problem: &dyn Problem) -> Result<X0, RunE
         X0Config::Named(name) => match name.as_str() {
             "random" if problem.bounds().is_some() => X0::UniformInBounds,
             "human" => {
-                if exp.config.encoding.name() != "components" || n != 18 {
+                if exp.config.encoding.name() != "components" || magnetization_genes != 18 {
                     return Err(RunError::invalid(
                         f,
                         "x0",
@@ -146,7 +164,7 @@ pub fn initial_point(exp: &Experiment, problem: &dyn Problem) -> Result<X0, RunE
                         "the human design needs the components encoding of 9 segments",
                     ));
                 }
-                X0::Point(
+                with_key_genes(
                     human_design()
                         .iter()
                         .flat_map(|m| m.iter().copied())
@@ -155,7 +173,7 @@ pub fn initial_point(exp: &Experiment, problem: &dyn Problem) -> Result<X0, RunE
             }
             // Test functions start where Hansen's reference tests do: (3, ..., 3).
             _ if exp.config.objective.is_some() => X0::Point(vec![3.0; n]),
-            _ => X0::Point(vec![0.0; n]),
+            _ => with_key_genes(vec![0.0; magnetization_genes]),
         },
     })
 }
@@ -415,4 +433,31 @@ pub fn resolved_experiment(dir: &Path) -> Result<Experiment, RunError> {
         });
     }
     Experiment::load_resolved(&p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ExperimentOverrides;
+
+    /// A searched key starts at the scenario's own value, after the named magnetization.
+    #[test]
+    fn searched_keys_start_at_the_scenarios_value() {
+        let o = ExperimentOverrides {
+            sets: vec![
+                r#"search_keys=[{ key = "field.frequency_hz", lower = 5.0, upper = 30.0 }]"#.into(),
+                "x0=human".into(),
+            ],
+            ..Default::default()
+        };
+        let exp = Experiment::load(None, None, &o).unwrap();
+        let problem = problem_of(&exp).unwrap();
+        assert_eq!(problem.dimension(), 19);
+        let X0::Point(x) = initial_point(&exp, problem.as_ref()).unwrap() else {
+            panic!("x0 = human is a point");
+        };
+        assert_eq!(x[..2], [0.707, 0.707]);
+        // 10 Hz on [5, 30] Hz.
+        assert!((x[18] + 0.6).abs() < 1e-12, "{}", x[18]);
+    }
 }

@@ -1,11 +1,12 @@
 //! The black box an optimizer sees: a vector in, a fitness out.
 //!
-//! [`RobotProblem`] decodes the vector into a magnetization and simulates the scenario;
+//! [`RobotProblem`] decodes the vector into a design (a magnetization, and the values of any
+//! searched scenario keys) and simulates the scenario;
 //! [`TestFunctionProblem`] evaluates a standard test function. Both report an [`Evaluation`],
 //! whose failure cases carry their reason instead of aborting the run.
 
 use magevo_evolve::{test_functions, Bounds};
-use magevo_scenario::{Encoding, NoObserver, RunLimits, Scenario, TrajectoryRow};
+use magevo_scenario::{DesignSpace, NoObserver, RunLimits, Scenario, TrajectoryRow};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
@@ -69,86 +70,105 @@ pub trait Problem: Sync {
     }
 }
 
-/// A robot scenario searched through a design encoding.
+/// A robot scenario searched through a design space.
 pub struct RobotProblem {
-    /// The scenario (its magnetization is replaced by each candidate's).
+    /// The scenario (its magnetization is replaced by each candidate's, and its searched keys by
+    /// the candidate's values).
     pub scenario: Scenario,
     /// How a vector becomes a design.
-    pub encoding: Encoding,
+    pub space: DesignSpace,
     /// Wall-clock limit of one evaluation.
     pub timeout: Duration,
 }
 
 impl RobotProblem {
-    /// Simulates one magnetization (used for the human reference and by `verify`).
+    /// Simulates one magnetization in the problem's own scenario (the human reference).
     pub fn simulate_design(&self, magnetization: &[[f64; 2]], cancel: &AtomicBool) -> Evaluation {
-        let start = Instant::now();
-        let limits = RunLimits {
-            wall_timeout: Some(self.timeout),
-            cancel: Some(cancel),
-        };
-        match self
-            .scenario
-            .simulate(magnetization, limits, &mut NoObserver)
-        {
-            Ok(o) => Evaluation {
-                fitness: o.fitness_mm,
-                distance_mm: o.distance_mm,
-                reason: o.termination.name().to_string(),
-                terminated_early: o.terminated_early,
-                error: match &o.termination {
-                    magevo_scenario::Termination::SimulationFailed { error, .. } => {
-                        Some(error.clone())
-                    }
-                    _ => None,
-                },
-                wall_s: start.elapsed().as_secs_f64(),
-                trajectory: Some(o.trajectory),
-            },
-            Err(e) => self.failure(e.to_string(), start),
-        }
+        simulate_magnetization(&self.scenario, magnetization, self.timeout, cancel)
     }
+}
 
-    fn failure(&self, error: String, start: Instant) -> Evaluation {
-        // A set-up failure scores like a blow-up in the very first step: the worst penalty.
-        let dt = self.scenario.dt();
-        Evaluation {
-            fitness: self.scenario.config.fitness.penalty_mm_s / dt,
-            distance_mm: 0.0,
-            reason: "error".into(),
-            terminated_early: true,
-            error: Some(error),
+/// Simulates one magnetization in `scenario`, a failure recorded in the [`Evaluation`].
+pub fn simulate_magnetization(
+    scenario: &Scenario,
+    magnetization: &[[f64; 2]],
+    timeout: Duration,
+    cancel: &AtomicBool,
+) -> Evaluation {
+    let start = Instant::now();
+    let limits = RunLimits {
+        wall_timeout: Some(timeout),
+        cancel: Some(cancel),
+    };
+    match scenario.simulate(magnetization, limits, &mut NoObserver) {
+        Ok(o) => Evaluation {
+            fitness: o.fitness_mm,
+            distance_mm: o.distance_mm,
+            reason: o.termination.name().to_string(),
+            terminated_early: o.terminated_early,
+            error: match &o.termination {
+                magevo_scenario::Termination::SimulationFailed { error, .. } => Some(error.clone()),
+                _ => None,
+            },
             wall_s: start.elapsed().as_secs_f64(),
-            trajectory: None,
-        }
+            trajectory: Some(o.trajectory),
+        },
+        Err(e) => set_up_failure(scenario, e.to_string(), start),
+    }
+}
+
+/// A set-up failure scores like a blow-up in the very first step: the worst penalty.
+fn set_up_failure(scenario: &Scenario, error: String, start: Instant) -> Evaluation {
+    Evaluation {
+        fitness: scenario.config.fitness.penalty_mm_s / scenario.dt(),
+        distance_mm: 0.0,
+        reason: "error".into(),
+        terminated_early: true,
+        error: Some(error),
+        wall_s: start.elapsed().as_secs_f64(),
+        trajectory: None,
     }
 }
 
 impl Problem for RobotProblem {
     fn dimension(&self) -> usize {
-        self.encoding.dimension(self.scenario.config.robot.segments)
+        self.space.dimension()
     }
     fn bounds(&self) -> Option<Bounds> {
-        self.encoding
-            .bounds(self.scenario.config.robot.segments)
+        self.space
+            .bounds()
             .map(|(lower, upper)| Bounds { lower, upper })
     }
     fn fallback_bounds(&self) -> Option<Bounds> {
-        // Angles are periodic: one full turn covers every direction.
-        let n = self.dimension();
+        // Angles are periodic: one full turn covers every direction; a searched key's gene
+        // covers its range on [−1, 1].
+        let angles = self.space.encoding.dimension(self.space.segments);
+        let keys = self.space.search_keys.len();
         let pi = std::f64::consts::PI;
-        Some(Bounds {
-            lower: vec![-pi; n],
-            upper: vec![pi; n],
-        })
+        let mut lower = vec![-pi; angles];
+        let mut upper = vec![pi; angles];
+        lower.extend(std::iter::repeat_n(-1.0, keys));
+        upper.extend(std::iter::repeat_n(1.0, keys));
+        Some(Bounds { lower, upper })
     }
     fn maximize(&self) -> bool {
         true
     }
     fn evaluate(&self, x: &[f64], cancel: &AtomicBool) -> Evaluation {
-        match self.encoding.decode(x, self.scenario.config.robot.segments) {
-            Ok(m) => self.simulate_design(&m, cancel),
-            Err(e) => self.failure(e, Instant::now()),
+        let start = Instant::now();
+        let design = match self.space.decode(x) {
+            Ok(d) => d,
+            Err(e) => return set_up_failure(&self.scenario, e, start),
+        };
+        if design.settings.is_empty() {
+            return self.simulate_design(&design.magnetization, cancel);
+        }
+        match self
+            .scenario
+            .with_overrides(&design.overrides(), "the candidate's searched keys")
+        {
+            Ok(s) => simulate_magnetization(&s, &design.magnetization, self.timeout, cancel),
+            Err(e) => set_up_failure(&self.scenario, e.to_string(), start),
         }
     }
 }

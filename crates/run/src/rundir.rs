@@ -15,7 +15,7 @@ use crate::checkpoint::BestRecord;
 use crate::error::RunError;
 use crate::executor::Executor;
 use crate::experiment::Experiment;
-use crate::problem::{Evaluation, Problem, RobotProblem};
+use crate::problem::{simulate_magnetization, Evaluation, Problem};
 use magevo_report::files::{
     atomic_write, write_design, write_field, write_run_info, write_trajectory, DesignFile,
     FieldSeries, GenerationRow, RunInfo, Trajectory,
@@ -153,17 +153,11 @@ pub fn initialise(
         Some(s) => (s.config.dim, s.config.robot.segments),
         None => (0, 0),
     };
-    if let Some(scenario) = &exp.scenario {
-        write_field(&paths.field, &field_series(scenario))?;
+    if let Some(human) = HumanReference::of(exp) {
+        write_field(&paths.field, &field_series(&human.scenario))?;
         // The human design is the reference line of every figure; it is defined for 9 segments.
         if segments == human_design().len() {
             human_magnetization = human_design();
-            let robot = RobotProblem {
-                scenario: scenario.clone(),
-                encoding: exp.config.encoding.clone(),
-                timeout: Duration::from_secs_f64(exp.config.eval_timeout_s),
-            };
-            let human = HumanReference(&robot);
             let done = AtomicUsize::new(0);
             let e = executor
                 .evaluate(&human, &[vec![]], &AtomicBool::new(false), &done)
@@ -216,10 +210,26 @@ pub fn initialise(
     Ok(())
 }
 
-/// Evaluates the human design regardless of the candidate vector (it is not in every encoding).
-struct HumanReference<'a>(&'a RobotProblem);
+/// Evaluates the human design in a run's scenario whatever the candidate vector (it is not in
+/// every encoding): the reference line of a run's figures.
+pub struct HumanReference {
+    /// The run's scenario.
+    pub scenario: Scenario,
+    /// Wall-clock limit of the evaluation.
+    pub timeout: Duration,
+}
 
-impl Problem for HumanReference<'_> {
+impl HumanReference {
+    /// The human reference of a robot experiment; None for a test function.
+    pub fn of(exp: &Experiment) -> Option<Self> {
+        Some(Self {
+            scenario: exp.scenario.clone()?,
+            timeout: Duration::from_secs_f64(exp.config.eval_timeout_s),
+        })
+    }
+}
+
+impl Problem for HumanReference {
     fn dimension(&self) -> usize {
         0
     }
@@ -230,7 +240,7 @@ impl Problem for HumanReference<'_> {
         true
     }
     fn evaluate(&self, _x: &[f64], cancel: &AtomicBool) -> Evaluation {
-        self.0.simulate_design(&human_design(), cancel)
+        simulate_magnetization(&self.scenario, &human_design(), self.timeout, cancel)
     }
 }
 
@@ -241,19 +251,16 @@ pub fn write_best(
     best: &BestRecord,
     e: &Evaluation,
 ) -> Result<(), RunError> {
-    let magnetization = match &exp.scenario {
-        Some(s) => exp
-            .config
-            .encoding
-            .decode(&best.x, s.config.robot.segments)
-            .unwrap_or_default(),
-        None => Vec::new(),
-    };
+    let decoded = exp
+        .design_space()
+        .and_then(|space| space.decode(&best.x).ok())
+        .unwrap_or_default();
     let design = DesignFile {
         fitness_mm: Some(best.fitness),
         encoding: exp.config.encoding.name().into(),
         vector: best.x.clone(),
-        magnetization,
+        magnetization: decoded.magnetization,
+        settings: decoded.settings.into_iter().collect(),
         source: Some(format!(
             "{} generation {} index {}",
             paths.dir.display(),

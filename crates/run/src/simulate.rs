@@ -234,6 +234,21 @@ pub fn summary_json(
     })
 }
 
+/// The scenario overrides a `--design` argument carries: the `[settings]` of a design file (the
+/// values of the keys searched with it), as `key=value`; none for "human" or a list of values.
+/// They belong under the user's own `--set`s, which win.
+pub fn design_overrides(arg: &str) -> Result<Vec<String>, RunError> {
+    let path = Path::new(arg);
+    if arg == "human" || !path.is_file() {
+        return Ok(Vec::new());
+    }
+    let d = magevo_report::files::read_design(path)?;
+    Ok(d.settings
+        .iter()
+        .map(|(k, v)| format!("{k}={v:?}"))
+        .collect())
+}
+
 /// Reads a `--design` argument: "human", a design file, or comma-separated values
 /// (2 per segment: y1,z1,y2,z2,...).
 pub fn parse_design(arg: &str, segments: usize) -> Result<(Vec<[f64; 2]>, String), RunError> {

@@ -4,11 +4,12 @@
 use crate::error::RunError;
 use crate::executor::Executor;
 use crate::optimize::resolved_experiment;
-use crate::problem::{Evaluation, Problem, RobotProblem};
+use crate::problem::{simulate_magnetization, Evaluation, Problem};
 use crate::rundir::{to_trajectory, RunPaths};
 use magevo_report::files::{atomic_write, read_evaluations, write_trajectory};
-use magevo_scenario::{human_design, Scenario};
+use magevo_scenario::{human_design, Design, Scenario};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Duration;
@@ -34,16 +35,20 @@ pub struct VerifiedDesign {
     pub wall_s: f64,
     /// Per segment (y, z).
     pub magnetization: Vec<[f64; 2]>,
+    /// The values of the run's searched scenario keys in this design (applied before the
+    /// verification's own overrides).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub settings: BTreeMap<String, f64>,
 }
 
-/// What one run directory contributes to a verification: its re-configured scenario and the
-/// designs chosen from its log.
+/// What one run directory contributes to a verification: the designs chosen from its log, each
+/// with the index of the scenario it is simulated in, and the run's verification scenario.
 struct RunToVerify<'a> {
     run_dir: &'a Path,
-    /// Index into the distinct verification scenarios.
+    /// Index into the distinct scenarios: the run's scenario with the verification's overrides.
     scenario: usize,
     chosen: Vec<magevo_report::files::EvaluationRecord>,
-    designs: Vec<Vec<[f64; 2]>>,
+    designs: Vec<(usize, Design)>,
     human_search_mm: f64,
 }
 
@@ -88,26 +93,19 @@ pub fn verify_runs(
         ));
     }
     // Resolve everything before simulating anything, so that a bad run directory fails fast.
-    let mut robots: Vec<RobotProblem> = Vec::new();
+    let mut scenarios = Scenarios::default();
     let mut runs: Vec<RunToVerify> = Vec::new();
     for &run_dir in run_dirs {
         let exp = resolved_experiment(run_dir)?;
-        let base = exp.scenario.clone().ok_or_else(|| {
-            RunError::Other(format!(
+        let (Some(base), Some(space)) = (&exp.scenario, exp.design_space()) else {
+            return Err(RunError::Other(format!(
                 "{} is a test-function run; there is nothing to verify",
                 run_dir.display()
-            ))
-        })?;
-        let table = toml::Value::try_from(&base.config)
-            .ok()
-            .and_then(|v| v.as_table().cloned())
-            .unwrap_or_default();
-        let scenario = Scenario::from_layers(
-            table,
-            None,
-            sets,
-            &format!("{} (verify)", run_dir.display()),
-        )?;
+            )));
+        };
+        let timeout = Duration::from_secs_f64(exp.config.eval_timeout_s);
+        let source = format!("{} (verify)", run_dir.display());
+        let scenario = scenarios.index(base.with_overrides(sets, &source)?, timeout);
         let paths = RunPaths::new(run_dir);
         let mut records: Vec<_> = read_evaluations(&paths.evaluations)?
             .records
@@ -124,30 +122,25 @@ pub fn verify_runs(
                 chosen.push(r);
             }
         }
-        let segments = scenario.config.robot.segments;
-        let designs = chosen
-            .iter()
-            .map(|r| exp.config.encoding.decode(&r.design, segments))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(RunError::Other)?;
-        // Runs whose verification scenarios are the same share one simulation of the human.
-        let index = match robots
-            .iter()
-            .position(|p| p.scenario.config == scenario.config)
-        {
-            Some(i) => i,
-            None => {
-                robots.push(RobotProblem {
-                    scenario,
-                    encoding: exp.config.encoding.clone(),
-                    timeout: Duration::from_secs_f64(exp.config.eval_timeout_s),
-                });
-                robots.len() - 1
-            }
-        };
+        let mut designs = Vec::with_capacity(chosen.len());
+        for r in &chosen {
+            let design = space.decode(&r.design).map_err(RunError::Other)?;
+            // A design's searched keys lie under the verification's overrides, which win.
+            let index = if design.settings.is_empty() {
+                scenario
+            } else {
+                let layers: Vec<String> = design
+                    .overrides()
+                    .into_iter()
+                    .chain(sets.iter().cloned())
+                    .collect();
+                scenarios.index(base.with_overrides(&layers, &source)?, timeout)
+            };
+            designs.push((index, design));
+        }
         runs.push(RunToVerify {
             run_dir,
-            scenario: index,
+            scenario,
             chosen,
             designs,
             human_search_mm: magevo_report::files::read_run_info(&paths.run_json)
@@ -156,24 +149,23 @@ pub fn verify_runs(
                 .unwrap_or(f64::NAN),
         });
     }
-    // One batch: each run's designs, then one human per scenario that has the human's segments.
+    // One batch: each run's designs, then the human design once per verification scenario (runs
+    // whose verification scenarios are the same share it) that has the human's segments.
     let mut jobs: Vec<(usize, Vec<[f64; 2]>)> = runs
         .iter()
-        .flat_map(|r| r.designs.iter().map(move |d| (r.scenario, d.clone())))
+        .flat_map(|r| r.designs.iter().map(|(i, d)| (*i, d.magnetization.clone())))
         .collect();
-    let human_job: Vec<Option<usize>> = robots
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            (p.scenario.config.robot.segments == human_design().len()).then(|| {
-                jobs.push((i, human_design()));
-                jobs.len() - 1
-            })
-        })
-        .collect();
+    let mut human_job: BTreeMap<usize, usize> = BTreeMap::new();
+    for run in &runs {
+        let segments = scenarios.list[run.scenario].0.config.robot.segments;
+        if segments == human_design().len() && !human_job.contains_key(&run.scenario) {
+            jobs.push((run.scenario, human_design()));
+            human_job.insert(run.scenario, jobs.len() - 1);
+        }
+    }
     let indices: Vec<Vec<f64>> = (0..jobs.len()).map(|i| vec![i as f64]).collect();
     progress.total.store(jobs.len(), Ordering::Relaxed);
-    let problem = DesignList { robots, jobs };
+    let problem = DesignList { scenarios, jobs };
     let results = executor.evaluate(&problem, &indices, &AtomicBool::new(false), &progress.done);
     let mut next = 0;
     let mut all = Vec::with_capacity(runs.len());
@@ -182,7 +174,7 @@ pub fn verify_runs(
             .map(Path::to_path_buf)
             .unwrap_or_else(|| run.run_dir.join("verify"));
         std::fs::create_dir_all(&dir).map_err(RunError::io(&dir))?;
-        let dim = problem.robots[run.scenario].scenario.config.dim;
+        let dim = problem.scenarios.list[run.scenario].0.config.dim;
         let mut rows = Vec::new();
         for (k, c) in run.chosen.iter().enumerate() {
             let e = &results[next + k];
@@ -196,16 +188,20 @@ pub fn verify_runs(
                 c.index,
                 c.fitness_mm,
                 e,
-                &run.designs[k],
+                &run.designs[k].1,
             ));
         }
         next += run.chosen.len();
-        if let Some(h) = human_job[run.scenario] {
+        if let Some(&h) = human_job.get(&run.scenario) {
             let e = &results[h];
             if let Some(t) = &e.trajectory {
                 write_trajectory(&dir.join("human_trajectory.csv"), &to_trajectory(dim, t))?;
             }
-            rows.push(verified(0, 0, 0, run.human_search_mm, e, &human_design()));
+            let human = Design {
+                magnetization: human_design(),
+                settings: Vec::new(),
+            };
+            rows.push(verified(0, 0, 0, run.human_search_mm, e, &human));
         }
         write_verification(&dir, run.run_dir, sets, dim, &rows)?;
         all.push(rows);
@@ -219,7 +215,7 @@ fn verified(
     index: usize,
     search_fitness_mm: f64,
     e: &Evaluation,
-    magnetization: &[[f64; 2]],
+    design: &Design,
 ) -> VerifiedDesign {
     VerifiedDesign {
         rank,
@@ -230,7 +226,8 @@ fn verified(
         verify_distance_mm: e.distance_mm,
         verify_reason: e.reason.clone(),
         wall_s: e.wall_s,
-        magnetization: magnetization.to_vec(),
+        magnetization: design.magnetization.clone(),
+        settings: design.settings.iter().cloned().collect(),
     }
 }
 
@@ -275,9 +272,33 @@ fn write_verification(
     Ok(())
 }
 
-/// Evaluates the i-th of a list of (scenario, design) jobs ("candidate" = [i]).
+/// The distinct scenarios of a verification, each with its evaluation timeout: designs and runs
+/// that share a scenario refer to one entry.
+#[derive(Default)]
+struct Scenarios {
+    list: Vec<(Scenario, Duration)>,
+}
+
+impl Scenarios {
+    /// The index of `scenario`, added if it is new.
+    fn index(&mut self, scenario: Scenario, timeout: Duration) -> usize {
+        match self
+            .list
+            .iter()
+            .position(|(s, _)| s.config == scenario.config)
+        {
+            Some(i) => i,
+            None => {
+                self.list.push((scenario, timeout));
+                self.list.len() - 1
+            }
+        }
+    }
+}
+
+/// Evaluates the i-th of a list of (scenario, magnetization) jobs ("candidate" = [i]).
 struct DesignList {
-    robots: Vec<RobotProblem>,
+    scenarios: Scenarios,
     jobs: Vec<(usize, Vec<[f64; 2]>)>,
 }
 
@@ -292,7 +313,8 @@ impl Problem for DesignList {
         true
     }
     fn evaluate(&self, x: &[f64], cancel: &AtomicBool) -> Evaluation {
-        let (robot, design) = &self.jobs[x[0] as usize];
-        self.robots[*robot].simulate_design(design, cancel)
+        let (scenario, magnetization) = &self.jobs[x[0] as usize];
+        let (scenario, timeout) = &self.scenarios.list[*scenario];
+        simulate_magnetization(scenario, magnetization, *timeout, cancel)
     }
 }

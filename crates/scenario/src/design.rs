@@ -8,6 +8,9 @@
 //!   selects one of the allowed discrete magnitudes (gene·L rounded down, L the number of levels).
 //!   The optimizer searches the continuous relaxation; decoding is a step function, so equal
 //!   decoded designs score equally and CMA-ES moves across plateaus by its sampling spread.
+//!
+//! A [`DesignSpace`] is an encoding plus any [`SearchKey`]s: real-valued scenario keys (the field's
+//! frequency, say) searched together with the magnetization, one gene each after the encoding's.
 
 use serde::{Deserialize, Serialize};
 
@@ -124,9 +127,161 @@ impl Encoding {
     }
 }
 
+/// A real-valued scenario key searched together with the magnetization, so that the body and,
+/// say, its field program are designed together. The optimizer sees one gene in [−1, 1] that
+/// maps linearly onto [`lower`, `upper`]; genes beyond [−1, 1] fold back (a triangle wave of
+/// period 4), so that every real decodes to a value in range and encodings without a box
+/// (angles) need none for these genes either.
+///
+/// [`lower`]: SearchKey::lower
+/// [`upper`]: SearchKey::upper
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SearchKey {
+    /// A dotted scenario key, as `--set` takes it, whose value is a real, e.g.
+    /// "field.frequency_hz".
+    pub key: String,
+    /// The value at gene −1.
+    pub lower: f64,
+    /// The value at gene +1.
+    pub upper: f64,
+}
+
+impl SearchKey {
+    /// The value gene `g` stands for.
+    pub fn value(&self, g: f64) -> f64 {
+        let t = (g + 1.0).rem_euclid(4.0);
+        let u = if t <= 2.0 { t - 1.0 } else { 3.0 - t };
+        self.lower + 0.5 * (u + 1.0) * (self.upper - self.lower)
+    }
+
+    /// The gene of value `v`, clamped to [−1, 1] (the start of a search at a given value).
+    pub fn gene(&self, v: f64) -> f64 {
+        (2.0 * (v - self.lower) / (self.upper - self.lower) - 1.0).clamp(-1.0, 1.0)
+    }
+}
+
+/// A decoded candidate: per-segment magnetizations and the values of the searched keys.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Design {
+    /// Per segment (y, z) in units of |B_r|.
+    pub magnetization: Vec<[f64; 2]>,
+    /// (dotted scenario key, value) per [`SearchKey`], in their order.
+    pub settings: Vec<(String, f64)>,
+}
+
+impl Design {
+    /// The settings as `key=value` overrides (a real's shortest exact form, so that they parse
+    /// back to the same bits).
+    pub fn overrides(&self) -> Vec<String> {
+        self.settings
+            .iter()
+            .map(|(k, v)| format!("{k}={v:?}"))
+            .collect()
+    }
+}
+
+/// What an optimizer searches: an encoding of the magnetization of `segments` segments, then
+/// one gene per searched scenario key.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignSpace {
+    /// How the first genes become magnetizations.
+    pub encoding: Encoding,
+    /// Scenario keys searched after them.
+    pub search_keys: Vec<SearchKey>,
+    /// The robot's segments.
+    pub segments: usize,
+}
+
+impl DesignSpace {
+    /// Number of reals.
+    pub fn dimension(&self) -> usize {
+        self.encoding.dimension(self.segments) + self.search_keys.len()
+    }
+
+    /// Box bounds, when the encoding has them (the searched keys' genes then get [−1, 1]).
+    pub fn bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        self.encoding.bounds(self.segments).map(|(mut lo, mut hi)| {
+            lo.extend(std::iter::repeat_n(-1.0, self.search_keys.len()));
+            hi.extend(std::iter::repeat_n(1.0, self.search_keys.len()));
+            (lo, hi)
+        })
+    }
+
+    /// Decodes a vector; an error if its length is wrong or a value is not finite.
+    pub fn decode(&self, x: &[f64]) -> Result<Design, String> {
+        let n = self.encoding.dimension(self.segments);
+        if x.len() != self.dimension() {
+            return Err(format!(
+                "a {} design of {} segments with {} searched keys has {} values, got {}",
+                self.encoding.name(),
+                self.segments,
+                self.search_keys.len(),
+                self.dimension(),
+                x.len()
+            ));
+        }
+        let magnetization = self.encoding.decode(&x[..n], self.segments)?;
+        let genes = &x[n..];
+        if genes.iter().any(|v| !v.is_finite()) {
+            return Err(format!("design values must be finite, got {genes:?}"));
+        }
+        let settings = self
+            .search_keys
+            .iter()
+            .zip(genes)
+            .map(|(k, g)| (k.key.clone(), k.value(*g)))
+            .collect();
+        Ok(Design {
+            magnetization,
+            settings,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn search_keys_map_and_fold() {
+        let k = SearchKey {
+            key: "field.frequency_hz".into(),
+            lower: 5.0,
+            upper: 25.0,
+        };
+        assert_eq!(k.value(-1.0), 5.0);
+        assert_eq!(k.value(0.0), 15.0);
+        assert_eq!(k.value(1.0), 25.0);
+        // Beyond the box the value folds back instead of leaving the range.
+        assert_eq!(k.value(2.0), 15.0);
+        assert_eq!(k.value(3.0), 5.0);
+        assert_eq!(k.value(-2.0), 15.0);
+        assert_eq!(k.value(-3.0), 25.0);
+        assert_eq!(k.gene(10.0), -0.5);
+        assert_eq!(k.gene(100.0), 1.0);
+        let space = DesignSpace {
+            encoding: Encoding::Components,
+            search_keys: vec![k],
+            segments: 1,
+        };
+        assert_eq!(space.dimension(), 3);
+        assert_eq!(
+            space.bounds().unwrap(),
+            (vec![-1.0, -1.0, -1.0], vec![1.0, 1.0, 1.0])
+        );
+        let d = space.decode(&[0.5, -0.5, 0.0]).unwrap();
+        assert_eq!(d.magnetization, vec![[0.5, -0.5]]);
+        assert_eq!(d.overrides(), vec!["field.frequency_hz=15.0".to_string()]);
+        assert!(space.decode(&[0.5, -0.5]).is_err());
+        assert!(space.decode(&[0.5, -0.5, f64::NAN]).is_err());
+        let angles = DesignSpace {
+            encoding: Encoding::Direction { magnitude: 1.0 },
+            ..space
+        };
+        assert_eq!(angles.bounds(), None);
+        assert_eq!(angles.dimension(), 2);
+    }
 
     #[test]
     fn encodings_decode() {

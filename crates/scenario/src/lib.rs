@@ -8,7 +8,8 @@
 //! - [`config`]: the scenario file, every key with its default (the thesis's walker).
 //! - [`field`]: field programs (`thesis`, `thesis-code`, `rotating`, `table`).
 //! - [`robot`]: segment boxes and particle sampling (lattice or seeded random).
-//! - [`design`]: encodings (`components`, `direction`, `direction-levels`).
+//! - [`design`]: encodings (`components`, `direction`, `direction-levels`) and the design space
+//!   (an encoding plus searched scenario keys).
 //! - [`simulate`]: one run: stepping, recording, the backward and height rules, [`Outcome`].
 //! - [`overrides`]: presets under files under `--set key=value`.
 
@@ -24,7 +25,7 @@ pub mod robot;
 pub mod simulate;
 
 pub use config::{human_design, HeightRule, ScenarioConfig};
-pub use design::Encoding;
+pub use design::{Design, DesignSpace, Encoding, SearchKey};
 pub use error::ScenarioError;
 pub use field::FieldProgram;
 pub use simulate::{Frame, NoObserver, Observer, Outcome, RunLimits, Termination, TrajectoryRow};
@@ -145,6 +146,36 @@ impl Scenario {
         };
         s.validate()?;
         Ok(s)
+    }
+
+    /// This scenario with `sets` (`key=value`, as `--set` takes them) applied over its resolved
+    /// configuration, validated again; `source` names the result in errors.
+    pub fn with_overrides(&self, sets: &[String], source: &str) -> Result<Self, ScenarioError> {
+        let mut table = self.table();
+        for s in sets {
+            overrides::apply_set(&mut table, s)?;
+        }
+        Self::from_table(table, source)
+    }
+
+    /// The resolved configuration as a TOML table.
+    pub fn table(&self) -> Table {
+        match toml::Value::try_from(&self.config) {
+            Ok(toml::Value::Table(t)) => t,
+            _ => unreachable!("a scenario configuration serializes to a table"),
+        }
+    }
+
+    /// The real value at a dotted key (`field.frequency_hz`), or None when the key does not
+    /// exist or does not hold a real.
+    pub fn real_at(&self, key: &str) -> Option<f64> {
+        let table = self.table();
+        let mut parts = key.split('.');
+        let mut value = table.get(parts.next()?)?;
+        for p in parts {
+            value = value.as_table()?.get(p)?;
+        }
+        value.as_float()
     }
 
     /// The resolved configuration as TOML (what `config.resolved.toml` holds).
