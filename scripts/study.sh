@@ -3,6 +3,8 @@
 # a run with a checkpoint continues (--resume), a finished run is skipped, a new one starts.
 # Usage: scripts/study.sh [MAX_WALL_S] [FILTER]
 #        scripts/study.sh --list   (the run directories in study order, one per line; nothing runs)
+#        scripts/study.sh --status (each run's state: finished, stopped at generation N, or not
+#                                   started, with its best so far and whether it is verified in 3D)
 #   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/.
@@ -13,7 +15,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 list_only=false
+status_only=false
 [ "${1:-}" = --list ] && { list_only=true; shift; }
+[ "${1:-}" = --status ] && { list_only=true; status_only=true; shift; }
 max_wall=${1:-0}
 filter=${2:-}
 bin=${MAGEVO_BIN:-target/release/magevo}
@@ -41,6 +45,27 @@ for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --
 # Beyond the thesis: the field program is part of the design. Searched at 20 Hz, where the best
 # design of cmaes-thesis/seed4 walks 1.7x as far as at 10 Hz (results/field-sweep/).
 for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set scenario.field.frequency_hz=20|CMA-ES (thesis, 20 Hz)"); done
+if $status_only; then
+  for entry in "${runs[@]}"; do
+    dir="results/${entry%%|*}"
+    if [ ! -f "$dir/generations.csv" ]; then
+      printf '%-42s not started\n' "$dir"
+      continue
+    fi
+    # generation,evaluations,best_mm,best_so_far_mm,...: the last row's generation and best so far.
+    last=$(tail -n 1 "$dir/generations.csv")
+    IFS=, read -r gen _ _ best _ <<< "$last"
+    [ "$gen" = generation ] && gen=-1
+    # run.json's status: running (or killed while running), interrupted (resumable) or finished.
+    status=$(grep -o '"status": "[a-z-]*"' "$dir/run.json" 2>/dev/null | cut -d'"' -f4)
+    state="${status:-unknown} after $((gen + 1)) generations"
+    [ -n "$best" ] && best=$(printf '%.4f mm' "$best")
+    verified=""
+    [ -f "$dir/verify/verify.json" ] && verified=", verified in 3D"
+    printf '%-42s %s, best so far %s%s\n' "$dir" "$state" "${best:-none}" "$verified"
+  done
+  exit 0
+fi
 if $list_only; then
   for entry in "${runs[@]}"; do echo "results/${entry%%|*}"; done
   exit 0
