@@ -12,6 +12,8 @@ the GIL.
   `Experiment.save`: files in the CLI's formats.
 - `optimize(experiment, out, executor="local"|"ray")` and `python -m magevo optimize ...
   --executor ray`: a run directory like the CLI's, evaluations on a Ray cluster.
+- `verify(run_dirs, dim=3, top=1, executor=...)` and `python -m magevo verify RUN... --executor
+  ray`: a run's best designs re-simulated at another fidelity, as `magevo verify`.
 """
 
 from ._core import Experiment, MagevoError, Scenario, human_design
@@ -27,6 +29,7 @@ from .api import (
     optimize,
     read_design,
     simulate,
+    verify,
     write_design,
 )
 from .optimizers import CMAES, GA, Solver
@@ -49,5 +52,6 @@ __all__ = [
     "optimize",
     "read_design",
     "simulate",
+    "verify",
     "write_design",
 ]

@@ -31,6 +31,7 @@ __all__ = [
     "optimize",
     "read_design",
     "simulate",
+    "verify",
     "toml_value",
     "write_design",
 ]
@@ -419,8 +420,44 @@ def optimize(
         from .ray_executor import RayDispatcher, connect
 
         connect(address)
-        dispatcher = RayDispatcher(exp.to_toml(), max_retries=max_retries)
+        dispatcher = RayDispatcher(max_retries=max_retries)
         return _core.optimize(
             exp, out, resume, None, max_wall, dispatcher, dispatcher.workers(), progress
         )
+    raise MagevoError(f"unknown executor {executor!r}: \"local\" or \"ray\"")
+
+
+def verify(
+    run_dirs: Union[PathLike, Iterable[PathLike]],
+    *,
+    dim: int = 3,
+    top: int = 1,
+    duration: Optional[float] = None,
+    sets: Optional[Iterable[str]] = None,
+    executor: str = "local",
+    address: Optional[str] = None,
+    workers: int = 0,
+    max_retries: int = 3,
+    **overrides: Any,
+) -> str:
+    """Re-simulates the `top` best distinct designs of each run directory (and the human design)
+    at another fidelity, exactly as `magevo verify` does: by default in 3D, all simulations in one
+    batch, `verify/verify.csv` and `verify.json` and the trajectories written into each run
+    directory. Overrides: `duration=`, `sets=[...]` and keywords (`field__frequency_hz=20`).
+    `executor="ray"` runs each simulation as a Ray task (`address`, `max_retries` as for
+    `optimize`); "local" on `workers` threads (0: one per core). Returns the table the CLI
+    prints."""
+    if isinstance(run_dirs, (str, os.PathLike)):
+        run_dirs = [run_dirs]
+    dirs = [os.fspath(d) for d in run_dirs]
+    all_sets = _sets(sets, overrides)
+    dur = None if duration is None else float(duration)
+    if executor == "local":
+        return _core.verify(dirs, int(dim), int(top), dur, all_sets, int(workers), None, 1)
+    if executor == "ray":
+        from .ray_executor import RayDispatcher, connect
+
+        connect(address)
+        d = RayDispatcher(max_retries=max_retries)
+        return _core.verify(dirs, int(dim), int(top), dur, all_sets, 0, d, d.workers())
     raise MagevoError(f"unknown executor {executor!r}: \"local\" or \"ray\"")

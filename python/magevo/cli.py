@@ -1,10 +1,12 @@
-"""`python -m magevo optimize ...`: the CLI's `optimize` with a choice of executor.
+"""`python -m magevo optimize|verify ...`: the CLI's `optimize` and `verify` with a choice of executor.
 
     python -m magevo optimize EXPERIMENT.toml --executor ray [--address ADDR] [CLI flags...]
+    python -m magevo verify RUN_DIR... --dim 3 --top K --executor ray [--address ADDR]
 
-The flags, the run directory, the printed summary and the error messages are the `magevo optimize`
-ones; `--executor ray` evaluates each generation as Ray tasks (one CPU each) on the cluster at
-`--address` (default: a new local one; "auto": the one `ray start` made on this machine).
+The flags, the run directory, the printed summary and the error messages are the `magevo`
+ones; `--executor ray` evaluates each generation (or the verification's simulations) as Ray tasks
+(one CPU each) on the cluster at `--address` (default: a new local one; "auto": the one `ray
+start` made on this machine).
 """
 
 from __future__ import annotations
@@ -35,13 +37,26 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--out", default="out/optimize", help="the run directory")
     o.add_argument("--resume", action="store_true", help="continue the run in --out")
     o.add_argument("--max-wall", type=float, metavar="S", help="stop (resumably) after S seconds")
-    o.add_argument("--executor", choices=["local", "ray"], default="local",
-                   help="where evaluations run (default: local threads)")
-    o.add_argument("--address", help="Ray cluster address (default: a new local cluster)")
-    o.add_argument("--max-retries", type=int, default=3,
-                   help="Ray: retries of a task whose worker died (default 3)")
+    _executor_args(o)
     o.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
+    v = sub.add_parser("verify", help="re-simulate runs' best designs at another fidelity (as `magevo verify`)")
+    v.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run directories (the seeds of a study)")
+    v.add_argument("--dim", type=int, default=3, help="dimension of the check (default 3)")
+    v.add_argument("--top", type=int, default=1, help="best distinct designs per run (default 1)")
+    v.add_argument("--duration", type=float, help="simulated time, s (default: the run's)")
+    v.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any scenario key by its dotted path")
+    v.add_argument("--workers", type=int, default=0, help="local executor: parallel simulations (0 = one per core)")
+    _executor_args(v)
     return p
+
+
+def _executor_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--executor", choices=["local", "ray"], default="local",
+                   help="where evaluations run (default: local threads)")
+    p.add_argument("--address", help="Ray cluster address (default: a new local cluster)")
+    p.add_argument("--max-retries", type=int, default=3,
+                   help="Ray: retries of a task whose worker died (default 3)")
 
 
 def _fmt(v) -> str:
@@ -113,8 +128,26 @@ def optimize(a) -> int:
     return 0
 
 
+def verify(a) -> int:
+    try:
+        table = api.verify(
+            a.run_dirs, dim=a.dim, top=a.top, duration=a.duration, sets=a.sets,
+            executor=a.executor, address=a.address, workers=a.workers, max_retries=a.max_retries,
+        )
+    except MagevoError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted; nothing was written", file=sys.stderr)
+        return 130
+    print(table, end="")
+    return 0
+
+
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
     if a.command == "optimize":
         return optimize(a)
+    if a.command == "verify":
+        return verify(a)
     return 2

@@ -1,11 +1,13 @@
-"""The Ray executor: each generation's evaluations as Ray tasks of one CPU each.
+"""The Ray executor: each batch of evaluations as Ray tasks of one CPU each.
 
-The optimization loop stays in the driver (the Rust `magevo_run::optimize`, with its run directory
-and checkpoint); its executor calls `RayDispatcher.__call__` once per generation. Every task calls
-the compiled core in its worker (`_core.evaluate_resolved`) with the run's resolved experiment,
-which is put into the object store once per run. Results come back in candidate order, so a run
-on Ray writes the same files as one on the local executor. A task whose worker dies is retried
-(`max_retries`), so a lost worker or node costs a retry, not the run.
+The loop stays in the driver (the Rust `magevo_run::optimize` with its run directory and
+checkpoint, or `magevo_run::verify`); its executor calls `RayDispatcher.__call__` once per batch
+(a generation, or a verification's simulations) with the problem described as JSON. Every task
+calls the compiled core in its worker (`_core.evaluate_remote`), which rebuilds the problem from
+the description (once per worker and description) and evaluates one candidate; the description
+is put into the object store once per distinct description. Results come back in candidate
+order, so a run on Ray writes the same files as one on the local executor. A task whose worker
+dies is retried (`max_retries`), so a lost worker or node costs a retry, not the run.
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ from ._core import MagevoError
 
 
 @ray.remote(num_cpus=1)
-def _evaluate_task(resolved: str, mode: str, x: list):
-    return _core.evaluate_resolved(resolved, mode, x)
+def _evaluate_task(description: str, x: list):
+    return _core.evaluate_remote(description, x)
 
 
 def connect(address: Optional[str] = None) -> None:
@@ -55,10 +57,11 @@ def connect(address: Optional[str] = None) -> None:
 
 
 class RayDispatcher:
-    """Dispatches a generation as Ray tasks and gathers the results in candidate order."""
+    """Dispatches a batch as Ray tasks and gathers the results in candidate order."""
 
-    def __init__(self, resolved_toml: str, max_retries: int = 3, poll_s: float = 0.2):
-        self._resolved = ray.put(resolved_toml)
+    def __init__(self, max_retries: int = 3, poll_s: float = 0.2):
+        # The last description and its object reference (a run sends the same one every generation).
+        self._description = (None, None)
         self._task = _evaluate_task.options(max_retries=max_retries, retry_exceptions=False)
         self._poll_s = poll_s
         #: (candidates, seconds from the first submission to the last result) per call.
@@ -68,9 +71,12 @@ class RayDispatcher:
         """The cluster's CPUs (one evaluation runs on each)."""
         return max(1, int(ray.cluster_resources().get("CPU", 1)))
 
-    def __call__(self, mode: str, candidates: list, cancel=None):
+    def __call__(self, description: str, candidates: list, cancel=None):
         start = time.perf_counter()
-        refs = [self._task.remote(self._resolved, mode, x) for x in candidates]
+        if self._description[0] != description:
+            self._description = (description, ray.put(description))
+        ref = self._description[1]
+        refs = [self._task.remote(ref, x) for x in candidates]
         pending = list(refs)
         while pending:
             _, pending = ray.wait(pending, num_returns=len(pending), timeout=self._poll_s)

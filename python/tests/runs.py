@@ -56,3 +56,21 @@ def assert_same_run(a: Path, b: Path):
     na, nb = normalized(a), normalized(b)
     for k in na:
         assert na[k] == nb[k], f"{k} differs between {a} and {b}"
+
+
+VERIFY = ["--dim", "2", "--top", "2", "--duration", "0.01"]
+
+
+def normalized_verify(run: Path) -> dict:
+    """A run's verify/ with the wall-clock fields blanked."""
+    v = run / "verify"
+    rows = (v / "verify.csv").read_text().splitlines()
+    w = rows[0].split(",").index("wall_s")
+    out = {"verify.csv": [",".join(c for i, c in enumerate(r.split(",")) if i != w) for r in rows]}
+    summary = json.loads((v / "verify.json").read_text())
+    for d in summary["designs"]:
+        d.pop("wall_s")
+    out["verify.json"] = summary
+    for p in sorted(v.glob("*_trajectory.csv")):
+        out[p.name] = p.read_text()
+    return out

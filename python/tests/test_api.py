@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 import magevo
-from runs import ROBOT, assert_same_run, pym
+import shutil
+
+from runs import ROBOT, VERIFY, assert_same_run, normalized_verify, pym
 
 SHORT = dict(dim=2, duration=0.01)
 
@@ -95,6 +97,22 @@ def test_local_run_matches_cli_run(cli, tmp_path):
     subprocess.run([cli, *args, "--quiet", "--out", str(tmp_path / "cli")], check=True, capture_output=True)
     pym([*args, "--quiet", "--out", str(tmp_path / "py")])
     assert_same_run(tmp_path / "cli", tmp_path / "py")
+
+
+def test_verify_matches_cli_verify(cli, tmp_path):
+    run = tmp_path / "cli"
+    subprocess.run([cli, "optimize", *ROBOT, "--generations", "2", "--quiet", "--out", str(run)],
+                   check=True, capture_output=True)
+    shutil.copytree(run, tmp_path / "py")
+    out = subprocess.run([cli, "verify", str(run), *VERIFY, "-q"], check=True, capture_output=True,
+                         text=True).stdout
+    table = magevo.verify(tmp_path / "py", dim=2, top=2, duration=0.01)
+    assert table == out.replace(str(run), str(tmp_path / "py"))
+    a, b = normalized_verify(run), normalized_verify(tmp_path / "py")
+    a["verify.json"]["run_dir"] = b["verify.json"]["run_dir"]
+    assert a == b
+    with pytest.raises(magevo.MagevoError, match="nope"):
+        magevo.verify(tmp_path / "nope")
 
 
 def test_evaluate_scores_as_the_run_does(tmp_path):

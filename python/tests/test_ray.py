@@ -6,7 +6,9 @@ import subprocess
 import sys
 import time
 
-from runs import ROBOT, assert_same_run, normalized, pym
+import shutil
+
+from runs import ROBOT, VERIFY, assert_same_run, normalized, normalized_verify, pym
 
 
 def ray_run(cluster, out, *extra, wait=True):
@@ -62,3 +64,18 @@ def test_a_dead_worker_costs_a_retry_not_the_run(ray_cluster, tmp_path):
     assert "3 generations, 12 evaluations (0 failed)" in out
     local_run(tmp_path / "local", *extra)
     assert_same_run(tmp_path / "ray", tmp_path / "local")
+
+
+def test_verify_on_ray_equals_local_verify(ray_cluster, tmp_path):
+    local_run(tmp_path / "a", "--generations", "2")
+    local_run(tmp_path / "b", "--generations", "2", "--seed", "4")
+    for run in ("a", "b"):
+        shutil.copytree(tmp_path / run, tmp_path / f"ray-{run}")
+    pym(["verify", str(tmp_path / "a"), str(tmp_path / "b"), *VERIFY, "--workers", "2"])
+    r = pym(["verify", str(tmp_path / "ray-a"), str(tmp_path / "ray-b"), *VERIFY,
+             "--executor", "ray", "--address", ray_cluster.address], env=ray_cluster.env, timeout=240)
+    assert "rank" in r.stdout
+    for run in ("a", "b"):
+        x, y = normalized_verify(tmp_path / run), normalized_verify(tmp_path / f"ray-{run}")
+        x["verify.json"]["run_dir"] = y["verify.json"]["run_dir"]
+        assert x == y, run

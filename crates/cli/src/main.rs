@@ -458,11 +458,7 @@ fn report(run_dirs: Vec<PathBuf>, out: Option<PathBuf>) -> Result<()> {
 }
 
 fn verify(a: VerifyArgs) -> Result<()> {
-    let mut sets = a.sets;
-    sets.insert(0, format!("dim={}", a.dim));
-    if let Some(d) = a.duration {
-        sets.insert(1, format!("duration_s={d}"));
-    }
+    let sets = magevo_run::verify::verification_overrides(a.dim, a.duration, &a.sets);
     let executor = LocalExecutor::new(a.workers).map_err(anyhow::Error::msg)?;
     let dirs: Vec<&std::path::Path> = a.run_dirs.iter().map(PathBuf::as_path).collect();
     // A 3D check takes minutes per simulation: show how many are done from a second thread.
@@ -494,14 +490,7 @@ fn verify(a: VerifyArgs) -> Result<()> {
     })?;
     pb.finish_and_clear();
     for (dir, rows) in dirs.iter().zip(&all) {
-        println!("{}", dir.display());
-        println!("rank  search_mm  verify_mm  reason");
-        for r in rows {
-            println!(
-                "{:>4}  {:>9.4}  {:>9.4}  {}",
-                r.rank, r.search_fitness_mm, r.verify_fitness_mm, r.verify_reason
-            );
-        }
+        print!("{}", magevo_run::verify::format_table(dir, rows));
     }
     Ok(())
 }

@@ -9,13 +9,15 @@
 //! - Long calls (simulate, evaluate, optimize) release the GIL; they run on a helper thread while
 //!   the calling thread waits, so Ctrl-C still stops them cleanly (it sets the cancel flag).
 //! - [`PyExecutor`] is the cluster seam: a `magevo_run::Executor` whose `evaluate` hands each
-//!   generation to a Python callable (the Ray dispatcher), and [`evaluate_resolved`] is what each
-//!   remote task calls.
+//!   batch (a generation, or a verification's simulations) to a Python callable (the Ray
+//!   dispatcher) with the problem described as data, and [`evaluate_remote`] is what each remote
+//!   task calls.
 
 use magevo_evolve::{Bounds, Optimizer, RestartConfig, Solver, SolverConfig, X0};
 use magevo_run::executor::{evaluate_guarded, Executor, LocalExecutor};
 use magevo_run::optimize::{initial_point, problem_of, RunObserver, RunSummary};
 use magevo_run::problem::{Evaluation, Problem};
+use magevo_run::remote::ProblemDescription;
 use magevo_run::rundir::HumanReference;
 use magevo_run::{Experiment, ExperimentOverrides, OptimizeOptions, RunError};
 use magevo_scenario::{human_design, NoObserver, RunLimits, Scenario, TrajectoryRow};
@@ -580,36 +582,31 @@ impl PyExperiment {
     }
 }
 
-/// The last resolved experiment a worker process parsed (a generation's tasks share one).
-static RESOLVED: Mutex<Option<(String, Arc<Experiment>)>> = Mutex::new(None);
+/// The last problem a worker process rebuilt (a batch's tasks share one description).
+static REMOTE: Mutex<Option<(String, Arc<dyn Problem + Send>)>> = Mutex::new(None);
 
-/// What a remote task calls: evaluates `x` in the experiment given by the text of its
-/// `config.resolved.toml`. `mode` is "design" (the run's problem) or "human" (the human design,
-/// the run directory's reference). Returns the wire tuple. The GIL is released while it runs.
+/// What a remote task calls: evaluates `x` in the problem given by `description` (the JSON of a
+/// `magevo_run::remote::ProblemDescription`, as the driver's executor sent it). Returns the wire
+/// tuple. The GIL is released while it runs.
 #[pyfunction]
-fn evaluate_resolved<'py>(
+fn evaluate_remote<'py>(
     py: Python<'py>,
-    resolved: &str,
-    mode: &str,
+    description: &str,
     x: Vec<f64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    let exp = {
-        let mut cache = RESOLVED.lock().unwrap_or_else(|p| p.into_inner());
+    let problem = {
+        let mut cache = REMOTE.lock().unwrap_or_else(|p| p.into_inner());
         match cache.as_ref() {
-            Some((text, exp)) if text == resolved => exp.clone(),
+            Some((text, p)) if text == description => p.clone(),
             _ => {
-                let exp = Arc::new(
-                    Experiment::parse_resolved(resolved, "config.resolved.toml").map_err(err)?,
-                );
-                *cache = Some((resolved.to_string(), exp.clone()));
-                exp
+                let p: Arc<dyn Problem + Send> = ProblemDescription::from_json(description)
+                    .and_then(|d| d.build())
+                    .map_err(err)?
+                    .into();
+                *cache = Some((description.to_string(), p.clone()));
+                p
             }
         }
-    };
-    let problem: Box<dyn Problem> = match mode {
-        "design" => problem_of(&exp).map_err(err)?,
-        "human" => Box::new(human_problem(&exp)?),
-        other => return Err(msg_err(format!("unknown evaluation mode {other:?}"))),
     };
     let p = problem.as_ref();
     let e = py.detach(move || evaluate_guarded(p, &x, &AtomicBool::new(false)));
@@ -635,9 +632,9 @@ impl CancelFlag {
 }
 
 /// An executor whose `evaluate` calls a Python callable
-/// `dispatch(mode, candidates, cancel_flag) -> list of wire tuples in candidate order` (the Ray
-/// dispatcher), or None when it saw the cancel flag (the generation is dropped, the run stops
-/// resumably). A dispatch that raises stops the run resumably (as Ctrl-C does) and the error is
+/// `dispatch(description, candidates, cancel_flag) -> list of wire tuples in candidate order`
+/// (the Ray dispatcher; `description` is the problem as JSON, see [`evaluate_remote`]), or None
+/// when it saw the cancel flag (the batch is dropped, the run stops resumably). A dispatch that raises stops the run resumably (as Ctrl-C does) and the error is
 /// raised once the run directory is consistent.
 pub struct PyExecutor {
     dispatch: Py<PyAny>,
@@ -677,13 +674,15 @@ impl Executor for PyExecutor {
         if self.error.lock().map(|e| e.is_some()).unwrap_or(true) {
             return failed(cancel);
         }
-        let human = problem.dimension() == 0 && candidates.iter().all(|c| c.is_empty());
-        let mode = if human { "human" } else { "design" };
         let result: PyResult<Option<Vec<Evaluation>>> = Python::attach(|py| {
+            let description = problem
+                .describe()
+                .ok_or_else(|| msg_err("this problem cannot be evaluated on a cluster"))?
+                .to_json();
             let flag = Py::new(py, CancelFlag(self.cancel.clone()))?;
             let list = self
                 .dispatch
-                .call1(py, (mode, candidates.to_vec(), flag))?
+                .call1(py, (description, candidates.to_vec(), flag))?
                 .into_bound(py);
             if list.is_none() {
                 // The dispatcher saw the cancel flag and dropped the generation.
@@ -823,38 +822,106 @@ fn optimize<'py>(
             None => None,
         },
     };
-    let remote = dispatch.map(|d| PyExecutor {
-        dispatch: d,
-        workers: dispatch_workers.max(1),
-        cancel: opts.cancel.clone(),
-        error: Mutex::new(None),
-    });
-    let local = match remote {
-        Some(_) => None,
-        None => Some(LocalExecutor::new(workers.unwrap_or(exp.config.workers)).map_err(msg_err)?),
-    };
-    let ex: &(dyn Executor + Sync) = match (&remote, &local) {
-        (Some(r), _) => r,
-        (None, Some(l)) => l,
-        (None, None) => unreachable!("one executor is set"),
-    };
+    let ex = AnyExecutor::new(
+        dispatch,
+        dispatch_workers,
+        workers.unwrap_or(exp.config.workers),
+        &opts.cancel,
+    )?;
     let o = &opts;
+    let executor = ex.get();
     let result = interruptible(py, &opts.cancel, move || {
         let mut observer = PyProgress(progress);
-        magevo_run::optimize(exp, ex, o, &mut observer)
+        magevo_run::optimize(exp, executor, o, &mut observer)
     })?;
+    // A dispatcher failure stopped the run resumably: report it now that the files are consistent.
+    ex.raise_error()?;
     let summary = result.map_err(|e| {
         msg_err(cli_message(
             anyhow::Error::from(e).context(format!("run {}", out.display())),
         ))
     })?;
-    // A dispatcher failure stopped the run resumably: report it now that the files are consistent.
-    if let Some(r) = &remote {
-        if let Some(e) = r.error.lock().ok().and_then(|mut s| s.take()) {
-            return Err(e);
+    summary_dict(py, &summary)
+}
+
+/// The local executor, or a [`PyExecutor`] when a dispatcher is given.
+enum AnyExecutor {
+    Local(LocalExecutor),
+    Remote(PyExecutor),
+}
+
+impl AnyExecutor {
+    fn new(
+        dispatch: Option<Py<PyAny>>,
+        dispatch_workers: usize,
+        workers: usize,
+        cancel: &Arc<AtomicBool>,
+    ) -> PyResult<Self> {
+        Ok(match dispatch {
+            Some(d) => Self::Remote(PyExecutor {
+                dispatch: d,
+                workers: dispatch_workers.max(1),
+                cancel: cancel.clone(),
+                error: Mutex::new(None),
+            }),
+            None => Self::Local(LocalExecutor::new(workers).map_err(msg_err)?),
+        })
+    }
+
+    fn get(&self) -> &(dyn Executor + Sync) {
+        match self {
+            Self::Local(l) => l,
+            Self::Remote(r) => r,
         }
     }
-    summary_dict(py, &summary)
+
+    /// The error a dispatcher raised, if it did.
+    fn raise_error(&self) -> PyResult<()> {
+        match self {
+            Self::Remote(r) => match r.error.lock().ok().and_then(|mut s| s.take()) {
+                Some(e) => Err(e),
+                None => Ok(()),
+            },
+            Self::Local(_) => Ok(()),
+        }
+    }
+}
+
+/// Re-simulates the `top` best distinct designs of each run directory (and the human design) at
+/// another fidelity, exactly as `magevo verify` does: the scenario with `dim`, the duration if
+/// given and `sets` applied, one parallel batch, `verify/` written into each run directory. With
+/// `dispatch`, the batch goes to that Python callable (see [`PyExecutor`]); without, to `workers`
+/// local threads (0: one per core). Returns the table `magevo verify` prints.
+#[pyfunction]
+#[pyo3(signature = (run_dirs, dim=3, top=1, duration_s=None, sets=Vec::new(), workers=0, dispatch=None, dispatch_workers=1))]
+#[allow(clippy::too_many_arguments)]
+fn verify(
+    py: Python<'_>,
+    run_dirs: Vec<PathBuf>,
+    dim: usize,
+    top: usize,
+    duration_s: Option<f64>,
+    sets: Vec<String>,
+    workers: usize,
+    dispatch: Option<Py<PyAny>>,
+    dispatch_workers: usize,
+) -> PyResult<String> {
+    let sets = magevo_run::verify::verification_overrides(dim, duration_s, &sets);
+    let progress = magevo_run::verify::VerifyProgress::default();
+    let ex = AnyExecutor::new(dispatch, dispatch_workers, workers, &progress.cancel)?;
+    let dirs: Vec<&Path> = run_dirs.iter().map(PathBuf::as_path).collect();
+    let executor = ex.get();
+    let (d, s, p) = (&dirs, &sets, &progress);
+    let result = interruptible(py, &progress.cancel, move || {
+        magevo_run::verify::verify_runs(d, s, top, None, executor, p)
+    })?;
+    ex.raise_error()?;
+    let all = result.map_err(|e| msg_err(cli_message(e)))?;
+    Ok(dirs
+        .iter()
+        .zip(&all)
+        .map(|(dir, rows)| magevo_run::verify::format_table(dir, rows))
+        .collect())
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -1037,7 +1104,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(parse_design_arg, m)?)?;
     m.add_function(wrap_pyfunction!(design_overrides, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
-    m.add_function(wrap_pyfunction!(evaluate_resolved, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_remote, m)?)?;
+    m.add_function(wrap_pyfunction!(verify, m)?)?;
     m.add_function(wrap_pyfunction!(optimize, m)?)?;
     m.add_function(wrap_pyfunction!(read_design, m)?)?;
     m.add_function(wrap_pyfunction!(parse_design, m)?)?;

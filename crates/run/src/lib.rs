@@ -10,6 +10,7 @@
 //! - [`experiment`]: the experiment file, presets, layering.
 //! - [`problem`]: robot and test-function problems.
 //! - [`executor`]: the local parallel executor.
+//! - [`remote`]: problems described as data, for executors in other processes (Ray).
 //! - [`optimize`]: the generation loop, observers, stop reasons.
 //! - [`checkpoint`], [`rundir`]: what a run directory holds and how it is kept consistent.
 //! - [`simulate`]: one robot with its outputs (summary, trajectory, animation, VTK, field plot).
@@ -23,6 +24,7 @@ pub mod executor;
 pub mod experiment;
 pub mod optimize;
 pub mod problem;
+pub mod remote;
 pub mod rundir;
 pub mod simulate;
 pub mod verify;

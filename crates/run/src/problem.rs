@@ -5,6 +5,7 @@
 //! [`TestFunctionProblem`] evaluates a standard test function. Both report an [`Evaluation`],
 //! whose failure cases carry their reason instead of aborting the run.
 
+use crate::remote::ProblemDescription;
 use magevo_evolve::{test_functions, Bounds};
 use magevo_scenario::{DesignSpace, NoObserver, RunLimits, Scenario, TrajectoryRow};
 use std::sync::atomic::AtomicBool;
@@ -55,6 +56,11 @@ pub trait Problem: Sync {
     fn maximize(&self) -> bool;
     /// Evaluates one candidate. Never panics on bad input: failures are in the [`Evaluation`].
     fn evaluate(&self, x: &[f64], cancel: &AtomicBool) -> Evaluation;
+    /// The problem as data, for an executor that evaluates in other processes or on other
+    /// machines; None when it cannot be sent (the executor then refuses it).
+    fn describe(&self) -> Option<ProblemDescription> {
+        None
+    }
     /// The value the optimizer minimises.
     fn cost(&self, e: &Evaluation) -> f64 {
         let c = if self.maximize() {
@@ -154,6 +160,13 @@ impl Problem for RobotProblem {
     fn maximize(&self) -> bool {
         true
     }
+    fn describe(&self) -> Option<ProblemDescription> {
+        Some(ProblemDescription::Robot {
+            scenario: self.scenario.to_toml(),
+            space: self.space.clone(),
+            timeout_s: self.timeout.as_secs_f64(),
+        })
+    }
     fn evaluate(&self, x: &[f64], cancel: &AtomicBool) -> Evaluation {
         let start = Instant::now();
         let design = match self.space.decode(x) {
@@ -224,6 +237,11 @@ impl Problem for TestFunctionProblem {
     }
     fn maximize(&self) -> bool {
         false
+    }
+    fn describe(&self) -> Option<ProblemDescription> {
+        Some(ProblemDescription::TestFunction {
+            spec: format!("{}:{}", self.name, self.n),
+        })
     }
     fn evaluate(&self, x: &[f64], _cancel: &AtomicBool) -> Evaluation {
         let start = Instant::now();

@@ -16,6 +16,7 @@ use crate::error::RunError;
 use crate::executor::Executor;
 use crate::experiment::Experiment;
 use crate::problem::{simulate_magnetization, Evaluation, Problem};
+use crate::remote::ProblemDescription;
 use magevo_report::files::{
     atomic_write, write_design, write_field, write_run_info, write_trajectory, DesignFile,
     FieldSeries, GenerationRow, RunInfo, Trajectory,
@@ -241,6 +242,12 @@ impl Problem for HumanReference {
     }
     fn evaluate(&self, _x: &[f64], cancel: &AtomicBool) -> Evaluation {
         simulate_magnetization(&self.scenario, &human_design(), self.timeout, cancel)
+    }
+    fn describe(&self) -> Option<ProblemDescription> {
+        Some(ProblemDescription::Human {
+            scenario: self.scenario.to_toml(),
+            timeout_s: self.timeout.as_secs_f64(),
+        })
     }
 }
 

@@ -5,6 +5,7 @@ use crate::error::RunError;
 use crate::executor::Executor;
 use crate::optimize::resolved_experiment;
 use crate::problem::{simulate_magnetization, Evaluation, Problem};
+use crate::remote::ProblemDescription;
 use crate::rundir::{to_trajectory, RunPaths};
 use magevo_report::files::{atomic_write, read_evaluations, write_trajectory};
 use magevo_scenario::{human_design, Design, Scenario};
@@ -12,6 +13,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// One verified design.
@@ -53,11 +55,13 @@ struct RunToVerify<'a> {
 }
 
 /// How far a verification has come, for a progress display on another thread: `total` is set
-/// once the designs are chosen, `done` counts finished simulations.
+/// once the designs are chosen, `done` counts finished simulations. Setting `cancel` stops the
+/// simulations; the verification then returns an error and writes nothing.
 #[derive(Debug, Default)]
 pub struct VerifyProgress {
     pub total: AtomicUsize,
     pub done: AtomicUsize,
+    pub cancel: Arc<AtomicBool>,
 }
 
 /// Re-simulates the `top` best distinct designs of `run_dir` (and the human design) with the
@@ -165,8 +169,13 @@ pub fn verify_runs(
     }
     let indices: Vec<Vec<f64>> = (0..jobs.len()).map(|i| vec![i as f64]).collect();
     progress.total.store(jobs.len(), Ordering::Relaxed);
-    let problem = DesignList { scenarios, jobs };
-    let results = executor.evaluate(&problem, &indices, &AtomicBool::new(false), &progress.done);
+    let problem = SimulationList::new(scenarios.list, jobs);
+    let results = executor.evaluate(&problem, &indices, &progress.cancel, &progress.done);
+    if progress.cancel.load(Ordering::SeqCst) {
+        return Err(RunError::Other(
+            "the verification was cancelled; nothing was written".into(),
+        ));
+    }
     let mut next = 0;
     let mut all = Vec::with_capacity(runs.len());
     for run in &runs {
@@ -174,7 +183,7 @@ pub fn verify_runs(
             .map(Path::to_path_buf)
             .unwrap_or_else(|| run.run_dir.join("verify"));
         std::fs::create_dir_all(&dir).map_err(RunError::io(&dir))?;
-        let dim = problem.scenarios.list[run.scenario].0.config.dim;
+        let dim = problem.scenarios[run.scenario].0.config.dim;
         let mut rows = Vec::new();
         for (k, c) in run.chosen.iter().enumerate() {
             let e = &results[next + k];
@@ -207,6 +216,32 @@ pub fn verify_runs(
         all.push(rows);
     }
     Ok(all)
+}
+
+/// The scenario overrides of a verification: `dim`, then the duration if given, then `sets`
+/// (which win).
+pub fn verification_overrides(dim: usize, duration_s: Option<f64>, sets: &[String]) -> Vec<String> {
+    let mut all = vec![format!("dim={dim}")];
+    if let Some(d) = duration_s {
+        all.push(format!("duration_s={d:?}"));
+    }
+    all.extend(sets.iter().cloned());
+    all
+}
+
+/// The comparison table `magevo verify` prints for one run.
+pub fn format_table(run_dir: &Path, rows: &[VerifiedDesign]) -> String {
+    let mut t = format!(
+        "{}\nrank  search_mm  verify_mm  reason\n",
+        run_dir.display()
+    );
+    for r in rows {
+        t.push_str(&format!(
+            "{:>4}  {:>9.4}  {:>9.4}  {}\n",
+            r.rank, r.search_fitness_mm, r.verify_fitness_mm, r.verify_reason
+        ));
+    }
+    t
 }
 
 fn verified(
@@ -297,12 +332,22 @@ impl Scenarios {
 }
 
 /// Evaluates the i-th of a list of (scenario, magnetization) jobs ("candidate" = [i]).
-struct DesignList {
-    scenarios: Scenarios,
+pub(crate) struct SimulationList {
+    scenarios: Vec<(Scenario, Duration)>,
     jobs: Vec<(usize, Vec<[f64; 2]>)>,
 }
 
-impl Problem for DesignList {
+impl SimulationList {
+    /// Every job's scenario index must be in `scenarios`.
+    pub(crate) fn new(
+        scenarios: Vec<(Scenario, Duration)>,
+        jobs: Vec<(usize, Vec<[f64; 2]>)>,
+    ) -> Self {
+        Self { scenarios, jobs }
+    }
+}
+
+impl Problem for SimulationList {
     fn dimension(&self) -> usize {
         1
     }
@@ -313,8 +358,29 @@ impl Problem for DesignList {
         true
     }
     fn evaluate(&self, x: &[f64], cancel: &AtomicBool) -> Evaluation {
-        let (scenario, magnetization) = &self.jobs[x[0] as usize];
-        let (scenario, timeout) = &self.scenarios.list[*scenario];
+        let job = x.first().map(|i| *i as usize);
+        let Some((scenario, magnetization)) = job.and_then(|i| self.jobs.get(i)) else {
+            return Evaluation {
+                fitness: f64::NAN,
+                distance_mm: 0.0,
+                reason: "error".into(),
+                terminated_early: true,
+                error: Some(format!("no simulation job {x:?} of {}", self.jobs.len())),
+                wall_s: 0.0,
+                trajectory: None,
+            };
+        };
+        let (scenario, timeout) = &self.scenarios[*scenario];
         simulate_magnetization(scenario, magnetization, *timeout, cancel)
+    }
+    fn describe(&self) -> Option<ProblemDescription> {
+        Some(ProblemDescription::Simulations {
+            scenarios: self
+                .scenarios
+                .iter()
+                .map(|(s, t)| (s.to_toml(), t.as_secs_f64()))
+                .collect(),
+            jobs: self.jobs.clone(),
+        })
     }
 }

@@ -183,7 +183,7 @@ impl Design {
 
 /// What an optimizer searches: an encoding of the magnetization of `segments` segments, then
 /// one gene per searched scenario key.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DesignSpace {
     /// How the first genes become magnetizations.
     pub encoding: Encoding,
