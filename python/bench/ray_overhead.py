@@ -55,15 +55,17 @@ def main():
         ray.init(address=cluster.address, log_to_driver=False)
         exp = magevo.load_experiment(popsize=a.popsize, generations=a.generations, seed=1, sets=sets)
         X = magevo.Solver.from_experiment(exp).ask()
-        d = RayDispatcher(exp.to_toml())
-        # Warm up: one task on each worker (process start, import, first parse of the experiment).
-        d("design", [list(X[0]), list(X[1])], None)
+        d = RayDispatcher()
+        desc = exp.problem_description()
+        desc_ref = ray.put(desc)
+        # Warm up: one task on each worker (process start, import, first rebuild of the problem).
+        d(desc, [list(X[0]), list(X[1])], None)
 
         # 1. Per evaluation, one at a time.
         ray_over, local_over, eval_s = [], [], []
         for x in X[: a.single]:
             t = time.perf_counter()
-            e = magevo.Evaluation.from_wire(ray.get(_evaluate_task.remote(d._resolved, "design", list(x))))
+            e = magevo.Evaluation.from_wire(ray.get(_evaluate_task.remote(desc_ref, list(x))))
             ray_over.append(time.perf_counter() - t - e.wall_s)
             eval_s.append(e.wall_s)
             t = time.perf_counter()
@@ -71,12 +73,12 @@ def main():
             local_over.append(time.perf_counter() - t - e2.wall_s)
             assert e2.fitness == e.fitness
         sphere = magevo.load_experiment(objective="sphere:18")
-        ref = ray.put(sphere.to_toml())
-        ray.get([_evaluate_task.remote(ref, "design", [0.5] * 18) for _ in range(4)])
+        ref = ray.put(sphere.problem_description())
+        ray.get([_evaluate_task.remote(ref, [0.5] * 18) for _ in range(4)])
         rt = []
         for _ in range(30):
             t = time.perf_counter()
-            ray.get(_evaluate_task.remote(ref, "design", [0.5] * 18))
+            ray.get(_evaluate_task.remote(ref, [0.5] * 18))
             rt.append(time.perf_counter() - t)
 
         # 2. Per generation: whole runs, same seed, in the order local, ray, ray, local (the

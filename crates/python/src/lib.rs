@@ -541,6 +541,15 @@ impl PyExperiment {
         eval_to_py(py, &e)
     }
 
+    /// The run's problem as the JSON a cluster executor sends (see `_core.evaluate_remote`).
+    fn problem_description(&self) -> PyResult<String> {
+        let problem = problem_of(&self.inner).map_err(err)?;
+        Ok(problem
+            .describe()
+            .ok_or_else(|| msg_err("this problem cannot be described"))?
+            .to_json())
+    }
+
     /// Evaluates the human design in this experiment's scenario.
     fn evaluate_human<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let problem = human_problem(&self.inner)?;
