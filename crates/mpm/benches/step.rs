@@ -8,25 +8,8 @@ use magevo_mpm::*;
 
 #[path = "../examples/support/block.rs"]
 mod block;
-use block::block;
+use block::{block, simulation};
 use std::time::Duration;
-
-fn simulation<const D: usize>(ps: ParticleSet<D>) -> Simulation<D> {
-    let mut gravity = vec![0.0; D];
-    gravity[D - 1] = -9.81;
-    let params = SimParams {
-        dx: 1e-4,
-        domain_nodes: vec![250; D],
-        dt: 7e-7,
-        gravity,
-        damping: 180.0,
-        boundary: Boundary::default(),
-        fixed_regions: vec![],
-        max_cfl: 0.5,
-    };
-    let mat = Material::NeoHookean(NeoHookean::new(28166.0, 20.0 * 28166.0));
-    Simulation::new(params, vec![mat], ps).unwrap()
-}
 
 fn bench_step<const D: usize>(c: &mut Criterion, name: &str, ps: ParticleSet<D>) {
     let n = ps.len() as u64;

@@ -8,24 +8,11 @@ use magevo_mpm::*;
 
 #[path = "support/block.rs"]
 mod block;
-use block::block;
+use block::{block, simulation};
 
 fn run<const D: usize>(ps: ParticleSet<D>, steps: usize) {
-    let mut gravity = vec![0.0; D];
-    gravity[D - 1] = -9.81;
-    let params = SimParams {
-        dx: 1e-4,
-        domain_nodes: vec![250; D],
-        dt: 7e-7,
-        gravity,
-        damping: 180.0,
-        boundary: Boundary::default(),
-        fixed_regions: vec![],
-        max_cfl: 0.5,
-    };
-    let mat = Material::NeoHookean(NeoHookean::new(28166.0, 20.0 * 28166.0));
     let n = ps.len();
-    let mut sim = Simulation::new(params, vec![mat], ps).unwrap();
+    let mut sim = simulation(ps);
     let mut b = Vector::<D>::zeros();
     b[0] = -0.005;
     for _ in 0..20 {

@@ -10,6 +10,7 @@ use magevo_mpm::*;
 
 #[path = "support/block.rs"]
 mod block;
+use block::simulation;
 
 /// Remanence along the strip's length, flipped in the middle (a bending pattern).
 fn block<const D: usize>(n_per_axis: [usize; D], lo: [f64; D], size: [f64; D]) -> ParticleSet<D> {
@@ -35,20 +36,7 @@ impl Fnv {
 }
 
 fn run<const D: usize>(ps: ParticleSet<D>, steps: usize) {
-    let mut gravity = vec![0.0; D];
-    gravity[D - 1] = -9.81;
-    let params = SimParams {
-        dx: 1e-4,
-        domain_nodes: vec![250; D],
-        dt: 7e-7,
-        gravity,
-        damping: 180.0,
-        boundary: Boundary::default(),
-        fixed_regions: vec![],
-        max_cfl: 0.5,
-    };
-    let mat = Material::NeoHookean(NeoHookean::new(28166.0, 20.0 * 28166.0));
-    let mut sim = Simulation::new(params, vec![mat], ps).unwrap();
+    let mut sim = simulation(ps);
     for s in 0..steps {
         let t = s as f64 * 7e-7;
         let ang = 2.0 * std::f64::consts::PI * 200.0 * t;

@@ -1,5 +1,6 @@
 //! The walker-sized block shared by the examples and the benchmark: a regular lattice of
-//! `n_per_axis` particles filling the box `lo .. lo + size` (m), elastomer density.
+//! `n_per_axis` particles filling the box `lo .. lo + size` (m), elastomer density, and the
+//! simulation they all step it in.
 
 use magevo_mpm::*;
 
@@ -47,4 +48,24 @@ pub fn block_with<const D: usize>(
         });
     }
     ps
+}
+
+/// The block's simulation: a 250-node domain per axis at dx = 0.1 mm, dt = 0.7 µs, gravity along
+/// the last axis, the walker's damping and neo-Hookean elastomer, the default (sticky) walls.
+#[allow(dead_code)]
+pub fn simulation<const D: usize>(ps: ParticleSet<D>) -> Simulation<D> {
+    let mut gravity = vec![0.0; D];
+    gravity[D - 1] = -9.81;
+    let params = SimParams {
+        dx: 1e-4,
+        domain_nodes: vec![250; D],
+        dt: 7e-7,
+        gravity,
+        damping: 180.0,
+        boundary: Boundary::default(),
+        fixed_regions: vec![],
+        max_cfl: 0.5,
+    };
+    let mat = Material::NeoHookean(NeoHookean::new(28166.0, 20.0 * 28166.0));
+    Simulation::new(params, vec![mat], ps).expect("the block's simulation is valid")
 }
