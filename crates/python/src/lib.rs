@@ -653,15 +653,7 @@ pub struct PyExecutor {
 }
 
 fn placeholder(msg: &str) -> Evaluation {
-    Evaluation {
-        fitness: f64::NAN,
-        distance_mm: 0.0,
-        reason: "cancelled".into(),
-        terminated_early: true,
-        error: Some(msg.to_string()),
-        wall_s: 0.0,
-        trajectory: None,
-    }
+    Evaluation::without_result("cancelled", msg.to_string())
 }
 
 impl Executor for PyExecutor {

@@ -58,15 +58,7 @@ pub fn evaluate_guarded(problem: &dyn Problem, x: &[f64], cancel: &AtomicBool) -
                 .cloned()
                 .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_else(|| "unknown panic".into());
-            Evaluation {
-                fitness: f64::NAN,
-                distance_mm: 0.0,
-                reason: "error".into(),
-                terminated_early: true,
-                error: Some(format!("the evaluation panicked: {msg}")),
-                wall_s: 0.0,
-                trajectory: None,
-            }
+            Evaluation::without_result("error", format!("the evaluation panicked: {msg}"))
         }
     }
 }

@@ -32,6 +32,20 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
+    /// An evaluation that produced no result (a panic, a bad candidate, a lost cluster task):
+    /// `reason` says how it ended, `error` why; no fitness (NaN, which the optimizers rank worst).
+    pub fn without_result(reason: &str, error: String) -> Self {
+        Self {
+            fitness: f64::NAN,
+            distance_mm: 0.0,
+            reason: reason.into(),
+            terminated_early: true,
+            error: Some(error),
+            wall_s: 0.0,
+            trajectory: None,
+        }
+    }
+
     /// True when this evaluation is a failure (an error, a numerical blow-up, a timeout).
     pub fn failed(&self) -> bool {
         self.error.is_some()

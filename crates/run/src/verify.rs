@@ -360,15 +360,10 @@ impl Problem for SimulationList {
     fn evaluate(&self, x: &[f64], cancel: &AtomicBool) -> Evaluation {
         let job = x.first().map(|i| *i as usize);
         let Some((scenario, magnetization)) = job.and_then(|i| self.jobs.get(i)) else {
-            return Evaluation {
-                fitness: f64::NAN,
-                distance_mm: 0.0,
-                reason: "error".into(),
-                terminated_early: true,
-                error: Some(format!("no simulation job {x:?} of {}", self.jobs.len())),
-                wall_s: 0.0,
-                trajectory: None,
-            };
+            return Evaluation::without_result(
+                "error",
+                format!("no simulation job {x:?} of {}", self.jobs.len()),
+            );
         };
         let (scenario, timeout) = &self.scenarios[*scenario];
         simulate_magnetization(scenario, magnetization, *timeout, cancel)
