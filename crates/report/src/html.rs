@@ -308,7 +308,11 @@ fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)
                 r.info.seed,
                 r.generations.len(),
                 r.info.generations,
-                mm(run_best(r)),
+                format!(
+                    "{}{}",
+                    mm(run_best(r)),
+                    r.best.as_ref().map(settings_text).unwrap_or_default()
+                ),
                 found.unwrap_or_else(|| "–".into()),
                 last.map_or(0, |l| l.evaluations),
                 last.map_or(0, |l| l.failures),

@@ -182,6 +182,8 @@ fn report_from_two_groups() {
         designs.contains("at field.frequency_hz = 18.25"),
         "the searched key's value is not shown"
     );
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("at field.frequency_hz = 18.25 |"), "{md}");
     for f in &s.figures {
         assert!(f.png.starts_with(&out) && f.png.exists() && f.svg.exists());
     }
