@@ -485,6 +485,40 @@ fn field_frequency_searched_with_the_magnetization() {
         .as_f64()
         .unwrap();
     assert_eq!(f, run_best, "simulate --design best.toml vs the run's best");
+    // simulate records the scenario it ran; simulating that file with the same magnetization
+    // (given as plain values, which carry no settings) runs at the design's frequency again.
+    let resolved: toml::Table = std::fs::read_to_string(sim.join("scenario.resolved.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(resolved["field"]["frequency_hz"].as_float(), Some(hz));
+    let values: Vec<String> = best["magnetization"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|m| {
+            m.as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_float().unwrap().to_string())
+        })
+        .collect();
+    let values = values.join(",");
+    let again = d.path().join("sim_again");
+    run_ok(
+        d.path(),
+        &[
+            "simulate",
+            s(&sim.join("scenario.resolved.toml")),
+            "--design",
+            &values,
+            "-q",
+            "--out",
+            s(&again),
+        ],
+    );
+    let f2 = read_json(&again.join("summary.json"))["fitness_mm"].as_f64();
+    assert_eq!(f2, Some(run_best), "simulate of scenario.resolved.toml");
 
     // verify records the design's frequency beside its fitness.
     run_ok(

@@ -42,6 +42,8 @@ pub const TRAJECTORY_FILE: &str = "trajectory.csv";
 pub const VERIFY_FILE: &str = "verify/verify.json";
 /// `config.resolved.toml` (the resolved experiment of an `optimize` run)
 pub const RESOLVED_CONFIG_FILE: &str = "config.resolved.toml";
+/// The scenario a `simulate` ran, complete (`magevo simulate` of it runs the same scenario).
+pub const SCENARIO_RESOLVED_FILE: &str = "scenario.resolved.toml";
 
 /// Height (mm) of the floor a particle actually meets. The floor is not a surface but the lowest
 /// `low_layers` grid-node layers, where the wall rule is applied; a particle feels it once its

@@ -302,17 +302,14 @@ fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)
             });
             let _ = writeln!(
                 m,
-                "| `{}` | {} | {} | {} / {} | {} | {} | {} | {} | {} | {} |",
+                "| `{}` | {} | {} | {} / {} | {}{} | {} | {} | {} | {} | {} |",
                 r.path.display(),
                 label,
                 r.info.seed,
                 r.generations.len(),
                 r.info.generations,
-                format!(
-                    "{}{}",
-                    mm(run_best(r)),
-                    r.best.as_ref().map(settings_text).unwrap_or_default()
-                ),
+                mm(run_best(r)),
+                r.best.as_ref().map(settings_text).unwrap_or_default(),
                 found.unwrap_or_else(|| "–".into()),
                 last.map_or(0, |l| l.evaluations),
                 last.map_or(0, |l| l.failures),

@@ -114,7 +114,8 @@ fn anim_options(scenario: &Scenario) -> AnimOptions {
     }
 }
 
-/// Runs one robot and writes summary.json, trajectory.csv and the requested extras into `opts.out`.
+/// Runs one robot and writes summary.json, trajectory.csv, scenario.resolved.toml and the requested
+/// extras into `opts.out`.
 pub fn simulate(
     scenario: &Scenario,
     magnetization: &[[f64; 2]],
@@ -190,6 +191,9 @@ pub fn simulate(
             Err(e) => notes.push(format!("no field plot: {e}")),
         }
     }
+    let p = out.join(magevo_report::files::SCENARIO_RESOLVED_FILE);
+    atomic_write(&p, scenario.to_toml().as_bytes()).map_err(RunError::io(&p))?;
+    files.push(p);
     let summary = summary_json(scenario, magnetization, &outcome, &opts.design_label);
     let p = out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).expect("summary serializes") + "\n";
