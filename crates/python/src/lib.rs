@@ -10,7 +10,7 @@
 //!   the calling thread waits, so Ctrl-C still stops them cleanly (it sets the cancel flag).
 //! - [`PyExecutor`] is the cluster seam: a `magevo_run::Executor` whose `evaluate` hands each
 //!   batch (a generation, or a verification's simulations) to a Python callable (the Ray
-//!   dispatcher) with the problem described as data, and [`evaluate_remote`] is what each remote
+//!   dispatcher) with the problem described as data, and `evaluate_remote` is what each remote
 //!   task calls.
 
 use magevo_evolve::{Bounds, Optimizer, RestartConfig, Solver, SolverConfig, X0};
@@ -642,7 +642,7 @@ impl CancelFlag {
 
 /// An executor whose `evaluate` calls a Python callable
 /// `dispatch(description, candidates, cancel_flag) -> list of wire tuples in candidate order`
-/// (the Ray dispatcher; `description` is the problem as JSON, see [`evaluate_remote`]), or None
+/// (the Ray dispatcher; `description` is the problem as JSON, see `evaluate_remote`), or None
 /// when it saw the cancel flag (the batch is dropped, the run stops resumably). A dispatch that raises stops the run resumably (as Ctrl-C does) and the error is
 /// raised once the run directory is consistent.
 pub struct PyExecutor {

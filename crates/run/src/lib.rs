@@ -11,11 +11,11 @@
 //! - [`problem`]: robot and test-function problems.
 //! - [`executor`]: the local parallel executor.
 //! - [`remote`]: problems described as data, for executors in other processes (Ray).
-//! - [`optimize`]: the generation loop, observers, stop reasons.
+//! - [`optimize`](mod@optimize): the generation loop, observers, stop reasons.
 //! - [`checkpoint`], [`rundir`]: what a run directory holds and how it is kept consistent.
 //! - [`simulate`]: one robot with its outputs (summary, trajectory, animation, VTK, field plot).
 //! - [`verify`]: re-simulating a run's best designs.
-//! - [`bench`]: throughput figures.
+//! - [`bench`](mod@bench): throughput figures.
 
 pub mod bench;
 pub mod checkpoint;
