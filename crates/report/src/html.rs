@@ -33,6 +33,9 @@ pub struct GroupSummary {
     /// Run directories, in the order given.
     pub runs: Vec<PathBuf>,
     pub seeds: Vec<u64>,
+    /// Runs whose `run.json` says "finished" (the others are running or interrupted, and their
+    /// numbers so far count in the group's).
+    pub finished: usize,
     /// Best fitness over all seeds (mm).
     pub best_mm: Option<f64>,
     pub best_seed: Option<u64>,
@@ -190,6 +193,7 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
         label: label.to_string(),
         runs: runs.iter().map(|r| r.path.clone()).collect(),
         seeds: runs.iter().map(|r| r.info.seed).collect(),
+        finished: runs.iter().filter(|r| r.info.status == "finished").count(),
         best_mm: best.map(|b| b.0),
         best_seed: best.map(|b| b.1),
         mean_last_best_mm,
@@ -258,6 +262,15 @@ fn verification_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, 
     (header, rows)
 }
 
+/// The number of seeds, with how many are finished when not all are: "5" or "5 (4 finished)".
+fn seed_count(sum: &GroupSummary) -> String {
+    if sum.finished == sum.seeds.len() {
+        sum.seeds.len().to_string()
+    } else {
+        format!("{} ({} finished)", sum.seeds.len(), sum.finished)
+    }
+}
+
 /// The report's numbers as Markdown (`summary.md`): one row per group, then one per run, for a
 /// README or a results page to include as they are.
 fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)]) -> String {
@@ -271,7 +284,7 @@ fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)
             m,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} of {} | {} | {} | {} |",
             sum.label,
-            sum.seeds.len(),
+            seed_count(sum),
             mm(sum.best_mm),
             sum.best_seed.map_or("–".into(), |s| s.to_string()),
             mm(sum.mean_last_best_mm),
@@ -646,7 +659,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
         let _ = writeln!(
             h,
             "<tr><td>{} ({})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} of {}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n</table>",
-            sum.seeds.len(),
+            seed_count(sum),
             esc(&seeds.join(", ")),
             mm(sum.best_mm),
             sum.best_seed.map(|s| s.to_string()).unwrap_or_else(|| "–".into()),

@@ -124,6 +124,10 @@ fn report_from_two_groups() {
         make_run(&root.join("ga1"), "GA (thesis)", "ga", 1, 0.9, false),
         make_run(&root.join("ga2"), "GA <baseline>", "ga", 2, 0.8, false),
     ];
+    // cma2 is still running: the group's table says how many seeds are finished.
+    let mut info = read_run_info(&runs[1].join(RUN_INFO_FILE)).unwrap();
+    info.status = "running".into();
+    write_run_info(&runs[1].join(RUN_INFO_FILE), &info).unwrap();
     // cma1 was verified in 3D (the file `magevo verify` writes).
     std::fs::create_dir_all(runs[0].join("verify")).unwrap();
     std::fs::write(
@@ -144,6 +148,7 @@ fn report_from_two_groups() {
     let g = &s.groups[0];
     assert_eq!(g.label, "CMA-ES (thesis)");
     assert_eq!(g.seeds, vec![1, 2]);
+    assert_eq!(g.finished, 1);
     assert_eq!(g.best_seed, Some(1));
     assert_eq!(g.evaluations, 240);
     assert_eq!(g.failures, 4);
@@ -153,7 +158,7 @@ fn report_from_two_groups() {
     // The same numbers as Markdown, one row per group and one per run.
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains(&format!(
-        "| CMA-ES (thesis) | 2 | {:.3} | 1 |",
+        "| CMA-ES (thesis) | 2 (1 finished) | {:.3} | 1 |",
         g.best_mm.unwrap()
     )));
     assert!(md.contains("| 2 of 2 |"), "{md}");
@@ -162,7 +167,8 @@ fn report_from_two_groups() {
         md.contains("| CMA-ES (thesis) | dim=3 | 4.500 | 3.000 | 2.630 | – | – |"),
         "{md}"
     );
-    assert_eq!(md.matches("| finished |").count(), 4, "{md}");
+    assert_eq!(md.matches("| finished |").count(), 3, "{md}");
+    assert_eq!(md.matches("| running |").count(), 1, "{md}");
     let pct = g.best_over_human_pct.unwrap();
     assert!((pct - 100.0 * g.best_mm.unwrap() / 2.63).abs() < 1e-9);
     let html = std::fs::read_to_string(&s.html).unwrap();
@@ -184,6 +190,7 @@ fn report_from_two_groups() {
     );
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("at field.frequency_hz = 18.25 |"), "{md}");
+    assert!(md.contains("| GA (thesis) | 1 |"), "{md}");
     for f in &s.figures {
         assert!(f.png.starts_with(&out) && f.png.exists() && f.svg.exists());
     }
