@@ -46,12 +46,14 @@ for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --
 # design of cmaes-thesis/seed4 walks 1.7x as far as at 10 Hz (results/field-sweep/).
 for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set scenario.field.frequency_hz=20|CMA-ES (thesis, 20 Hz)"); done
 if $status_only; then
+  n_finished=0 n_started=0
   for entry in "${runs[@]}"; do
     dir="results/${entry%%|*}"
     if [ ! -f "$dir/generations.csv" ]; then
       printf '%-42s not started\n' "$dir"
       continue
     fi
+    n_started=$((n_started + 1))
     # generation,evaluations,best_mm,best_so_far_mm,...: the last row's generation and best so far.
     last=$(tail -n 1 "$dir/generations.csv")
     IFS=, read -r gen _ _ best _ <<< "$last"
@@ -59,11 +61,13 @@ if $status_only; then
     # run.json's status: running (or killed while running), interrupted (resumable) or finished.
     status=$(grep -o '"status": "[a-z-]*"' "$dir/run.json" 2>/dev/null | cut -d'"' -f4)
     state="${status:-unknown} after $((gen + 1)) generations"
+    [ "$status" = finished ] && n_finished=$((n_finished + 1))
     [ -n "$best" ] && best=$(printf '%.4f mm' "$best")
     verified=""
     [ -f "$dir/verify/verify.json" ] && verified=", verified in 3D"
     printf '%-42s %s, best so far %s%s\n' "$dir" "$state" "${best:-none}" "$verified"
   done
+  echo "$n_finished of ${#runs[@]} runs finished, $((n_started - n_finished)) started and not finished"
   exit 0
 fi
 if $list_only; then
