@@ -12,6 +12,8 @@ the GIL.
   `Experiment.save`: files in the CLI's formats.
 - `optimize(experiment, out, executor="local"|"ray")` and `python -m magevo optimize ...
   --executor ray`: a run directory like the CLI's, evaluations on a Ray cluster.
+- `report(run_dirs, out)` and `python -m magevo report|simulate ...`: the CLI's report and
+  simulation, for an install without the `magevo` binary.
 - `verify(run_dirs, dim=3, top=1, executor=...)` and `python -m magevo verify RUN... --executor
   ray`: a run's best designs re-simulated at another fidelity, as `magevo verify`.
 """
@@ -28,6 +30,7 @@ from .api import (
     load_scenario,
     optimize,
     read_design,
+    report,
     simulate,
     verify,
     write_design,
@@ -51,6 +54,7 @@ __all__ = [
     "load_scenario",
     "optimize",
     "read_design",
+    "report",
     "simulate",
     "verify",
     "write_design",

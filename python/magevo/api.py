@@ -30,6 +30,7 @@ __all__ = [
     "load_scenario",
     "optimize",
     "read_design",
+    "report",
     "simulate",
     "verify",
     "toml_value",
@@ -461,3 +462,13 @@ def verify(
         d = RayDispatcher(max_retries=max_retries)
         return _core.verify(dirs, int(dim), int(top), dur, all_sets, 0, d, d.workers())
     raise MagevoError(f"unknown executor {executor!r}: \"local\" or \"ray\"")
+
+
+def report(run_dirs: Union[PathLike, Iterable[PathLike]], out: Optional[PathLike] = None) -> dict:
+    """Draws the report of run directories, exactly as `magevo report` does: the figures (PNG and
+    SVG), `report.html` and `summary.md` in `out` (default: `report/` beside the first run).
+    Returns {"html": path, "figures": [PNG paths], "notes": [what was left out and why]}."""
+    if isinstance(run_dirs, (str, os.PathLike)):
+        run_dirs = [run_dirs]
+    html, figures, notes = _core.report([os.fspath(d) for d in run_dirs], _path(out))
+    return {"html": html, "figures": list(figures), "notes": list(notes)}

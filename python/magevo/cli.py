@@ -1,7 +1,10 @@
-"""`python -m magevo optimize|verify ...`: the CLI's `optimize` and `verify` with a choice of executor.
+"""`python -m magevo simulate|optimize|verify|report ...`: the `magevo` CLI from the Python package,
+with a choice of executor for `optimize` and `verify`.
 
+    python -m magevo simulate [SCENARIO.toml] [--design D] [--dim 2|3] [--out DIR] [CLI flags...]
     python -m magevo optimize EXPERIMENT.toml --executor ray [--address ADDR] [CLI flags...]
     python -m magevo verify RUN_DIR... --dim 3 --top K --executor ray [--address ADDR]
+    python -m magevo report RUN_DIR... [--out DIR]
 
 The flags, the run directory, the printed summary and the error messages are the `magevo`
 ones; `--executor ray` evaluates each generation (or the verification's simulations) as Ray tasks
@@ -48,6 +51,23 @@ def _parser() -> argparse.ArgumentParser:
                    help="override any scenario key by its dotted path")
     v.add_argument("--workers", type=int, default=0, help="local executor: parallel simulations (0 = one per core)")
     _executor_args(v)
+    m = sub.add_parser("simulate", help="simulate one robot (as `magevo simulate`)")
+    m.add_argument("scenario", nargs="?", help="a scenario file (default: the built-in walker)")
+    m.add_argument("--preset", help="thesis (default) or thesis-code")
+    m.add_argument("--design", help="human, a design file (best.toml), or comma-separated values")
+    m.add_argument("--dim", type=int, help="2 or 3 (default: the scenario's)")
+    m.add_argument("--duration", type=float, help="simulated time, s")
+    m.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any scenario key by its dotted path")
+    m.add_argument("--out", default="out/simulate", help="output directory")
+    m.add_argument("--animate", type=float, nargs="?", const=1.0, metavar="MS",
+                   help="write animation.gif, a frame every MS ms of simulated time (default 1)")
+    m.add_argument("--vtk", type=float, nargs="?", const=5.0, metavar="MS",
+                   help="write VTK particle files every MS ms (default 5)")
+    m.add_argument("--field-plot", action="store_true", help="write field.csv and the field plot")
+    r = sub.add_parser("report", help="draw the report of run directories (as `magevo report`)")
+    r.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run directories")
+    r.add_argument("--out", help="output directory (default: report/ next to the first run)")
     return p
 
 
@@ -144,10 +164,51 @@ def verify(a) -> int:
     return 0
 
 
+def simulate(a) -> int:
+    try:
+        r = api.simulate(
+            a.scenario, a.design, preset=a.preset, dim=a.dim, duration=a.duration, out=a.out,
+            animate=a.animate, vtk=a.vtk, field_plot=a.field_plot, sets=a.sets,
+        )
+    except MagevoError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    s = r.summary
+    print(
+        f"fitness {s['fitness_mm']:.4f} mm (distance {s['distance_mm']:.4f} mm, "
+        f"{s['termination_reason']}), {s['particles']} particles, {s['steps']} steps, "
+        f"{s['wall_s']:.1f} s wall, {s['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s"
+    )
+    print(f"height rule: {s['height_rule']}")
+    for n in r.notes or []:
+        print(f"note: {n}", file=sys.stderr)
+    print(f"wrote {a.out}")
+    return 0
+
+
+def report(a) -> int:
+    try:
+        r = api.report(a.run_dirs, a.out)
+    except MagevoError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    for n in r["notes"]:
+        print(f"note: {n}", file=sys.stderr)
+    print(f"wrote {r['html']} ({len(r['figures'])} figures)")
+    return 0
+
+
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
     if a.command == "optimize":
         return optimize(a)
     if a.command == "verify":
         return verify(a)
+    if a.command == "simulate":
+        return simulate(a)
+    if a.command == "report":
+        return report(a)
     return 2

@@ -115,6 +115,33 @@ def test_verify_matches_cli_verify(cli, tmp_path):
         magevo.verify(tmp_path / "nope")
 
 
+def test_simulate_and_report_subcommands_match_the_cli(cli, tmp_path):
+    args = ["simulate", "--dim", "2", "--duration", "0.01", "--design", "human"]
+    c = subprocess.run([cli, *args, "-q", "--out", str(tmp_path / "c")], check=True,
+                       capture_output=True, text=True)
+    p = pym([*args, "--out", str(tmp_path / "p")])
+    strip = lambda out: [l.split(" s wall")[0] for l in out.splitlines() if not l.startswith("wrote")]
+    assert strip(p.stdout) == strip(c.stdout)
+    a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("c", "p"))
+    for d in (a, b):
+        d.pop("wall_s"), d.pop("particle_steps_per_s")
+    assert a == b
+    assert (tmp_path / "c" / "scenario.resolved.toml").read_text() == \
+        (tmp_path / "p" / "scenario.resolved.toml").read_text()
+    run = tmp_path / "run"
+    subprocess.run([cli, "optimize", *ROBOT, "--generations", "2", "--quiet", "--out", str(run)],
+                   check=True, capture_output=True)
+    c = subprocess.run([cli, "report", str(run), "--out", str(tmp_path / "rc")], check=True,
+                       capture_output=True, text=True)
+    p = pym(["report", str(run), "--out", str(tmp_path / "rp")])
+    assert p.stdout == c.stdout.replace(str(tmp_path / "rc"), str(tmp_path / "rp"))
+    assert (tmp_path / "rc" / "summary.md").read_text() == (tmp_path / "rp" / "summary.md").read_text()
+    r = magevo.report(run, tmp_path / "rp2")
+    assert r["html"] == tmp_path / "rp2" / "report.html" and r["figures"]
+    e = pym(["report", str(tmp_path / "nope")], check=False)
+    assert e.returncode == 1 and "nope" in e.stderr
+
+
 def test_evaluate_scores_as_the_run_does(tmp_path):
     s = magevo.optimize(None, tmp_path / "run", generations=1, popsize=4, seed=3,
                         sets=["scenario.duration_s=0.01"])

@@ -443,12 +443,7 @@ fn optimize(a: OptimizeArgs) -> Result<()> {
 }
 
 fn report(run_dirs: Vec<PathBuf>, out: Option<PathBuf>) -> Result<()> {
-    let out = out.unwrap_or_else(|| {
-        run_dirs[0]
-            .parent()
-            .map(|p| p.join("report"))
-            .unwrap_or_else(|| PathBuf::from("report"))
-    });
+    let out = out.unwrap_or_else(|| magevo_report::default_out_dir(&run_dirs));
     let s = magevo_report::build_report(&run_dirs, &out)?;
     for n in &s.notes {
         eprintln!("note: {n}");

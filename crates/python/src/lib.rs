@@ -888,6 +888,26 @@ impl AnyExecutor {
     }
 }
 
+/// Draws the report of run directories into `out` (default: `report/` beside the first), exactly
+/// as `magevo report` does. Returns (report.html, the PNG figures, notes on what was left out).
+#[pyfunction]
+#[pyo3(signature = (run_dirs, out=None))]
+fn report(
+    py: Python<'_>,
+    run_dirs: Vec<PathBuf>,
+    out: Option<PathBuf>,
+) -> PyResult<(PathBuf, Vec<PathBuf>, Vec<String>)> {
+    let out = out.unwrap_or_else(|| magevo_report::default_out_dir(&run_dirs));
+    let s = py
+        .detach(|| magevo_report::build_report(&run_dirs, &out))
+        .map_err(|e| msg_err(cli_message(e)))?;
+    Ok((
+        s.html,
+        s.figures.into_iter().map(|f| f.png).collect(),
+        s.notes,
+    ))
+}
+
 /// Re-simulates the `top` best distinct designs of each run directory (and the human design) at
 /// another fidelity, exactly as `magevo verify` does: the scenario with `dim`, the duration if
 /// given and `sets` applied, one parallel batch, `verify/` written into each run directory. With
@@ -1107,6 +1127,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_remote, m)?)?;
     m.add_function(wrap_pyfunction!(verify, m)?)?;
+    m.add_function(wrap_pyfunction!(report, m)?)?;
     m.add_function(wrap_pyfunction!(optimize, m)?)?;
     m.add_function(wrap_pyfunction!(read_design, m)?)?;
     m.add_function(wrap_pyfunction!(parse_design, m)?)?;

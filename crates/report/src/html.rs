@@ -368,6 +368,15 @@ fn img_tag(out: &Path, f: &PlotFiles, alt: &str) -> Result<String, ReportError> 
     ))
 }
 
+/// Where a report goes when no directory is named: `report/` beside the first run directory.
+pub fn default_out_dir(run_dirs: &[PathBuf]) -> PathBuf {
+    run_dirs
+        .first()
+        .and_then(|d| d.parent())
+        .map(|p| p.join("report"))
+        .unwrap_or_else(|| PathBuf::from("report"))
+}
+
 /// Reads the run directories, groups them by `run.json`'s `label`, draws the figures of the
 /// thesis (§6 of the spec) under `out/` and writes one self-contained `out/report.html` (figures
 /// embedded as base64 PNG, SVGs beside it). Missing optional files are noted in the HTML and in

@@ -14,4 +14,4 @@ pub mod html;
 pub mod plot;
 pub mod vtk;
 
-pub use html::{build_report, GroupSummary, ReportError, ReportSummary};
+pub use html::{build_report, default_out_dir, GroupSummary, ReportError, ReportSummary};
