@@ -51,10 +51,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="override any scenario key by its dotted path")
     v.add_argument("--workers", type=int, default=0, help="local executor: parallel simulations (0 = one per core)")
     _executor_args(v)
+    v.add_argument("--quiet", "-q", action="store_true", help="accepted for the CLI's sake (no progress is shown)")
     m = sub.add_parser("simulate", help="simulate one robot (as `magevo simulate`)")
     m.add_argument("scenario", nargs="?", help="a scenario file (default: the built-in walker)")
     m.add_argument("--preset", help="thesis (default) or thesis-code")
-    m.add_argument("--design", help="human, a design file (best.toml), or comma-separated values")
+    m.add_argument("--design", help="human, a design file (best.toml), or comma-separated values "
+                   "(values that start with a minus: --design=-0.5,...)")
     m.add_argument("--dim", type=int, help="2 or 3 (default: the scenario's)")
     m.add_argument("--duration", type=float, help="simulated time, s")
     m.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
@@ -65,6 +67,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--vtk", type=float, nargs="?", const=5.0, metavar="MS",
                    help="write VTK particle files every MS ms (default 5)")
     m.add_argument("--field-plot", action="store_true", help="write field.csv and the field plot")
+    m.add_argument("--quiet", "-q", action="store_true", help="accepted for the CLI's sake (no progress is shown)")
     r = sub.add_parser("report", help="draw the report of run directories (as `magevo report`)")
     r.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run directories")
     r.add_argument("--out", help="output directory (default: report/ next to the first run)")
