@@ -129,9 +129,6 @@ def optimize(a) -> int:
             progress=progress,
             **load,
         )
-    except MagevoError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         print(f"resume with: python -m magevo optimize --out {a.out} --resume")
@@ -157,9 +154,6 @@ def verify(a) -> int:
             a.run_dirs, dim=a.dim, top=a.top, duration=a.duration, sets=a.sets,
             executor=a.executor, address=a.address, workers=a.workers, max_retries=a.max_retries,
         )
-    except MagevoError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print("interrupted; nothing was written", file=sys.stderr)
         return 130
@@ -173,9 +167,6 @@ def simulate(a) -> int:
             a.scenario, a.design, preset=a.preset, dim=a.dim, duration=a.duration, out=a.out,
             animate=a.animate, vtk=a.vtk, field_plot=a.field_plot, sets=a.sets,
         )
-    except MagevoError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
@@ -193,11 +184,7 @@ def simulate(a) -> int:
 
 
 def report(a) -> int:
-    try:
-        r = api.report(a.run_dirs, a.out)
-    except MagevoError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
+    r = api.report(a.run_dirs, a.out)
     for n in r["notes"]:
         print(f"note: {n}", file=sys.stderr)
     print(f"wrote {r['html']} ({len(r['figures'])} figures)")
@@ -206,12 +193,10 @@ def report(a) -> int:
 
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
-    if a.command == "optimize":
-        return optimize(a)
-    if a.command == "verify":
-        return verify(a)
-    if a.command == "simulate":
-        return simulate(a)
-    if a.command == "report":
-        return report(a)
-    return 2
+    command = {"optimize": optimize, "verify": verify, "simulate": simulate, "report": report}
+    try:
+        return command[a.command](a)
+    except MagevoError as e:
+        # The CLI's message, as `magevo` prints it.
+        print(f"error: {e}", file=sys.stderr)
+        return 1
