@@ -478,7 +478,7 @@ impl Experiment {
             }
             for (end, v) in [("lower", k.lower), ("upper", k.upper)] {
                 scenario
-                    .with_overrides(&[format!("{}={v:?}", k.key)], f)
+                    .with_overrides(&[overrides::set_real(&k.key, v)], f)
                     .map_err(|e| {
                         RunError::invalid(
                             f,

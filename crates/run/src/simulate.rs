@@ -249,7 +249,7 @@ pub fn design_overrides(arg: &str) -> Result<Vec<String>, RunError> {
     let d = magevo_report::files::read_design(path)?;
     Ok(d.settings
         .iter()
-        .map(|(k, v)| format!("{k}={v:?}"))
+        .map(|(k, v)| magevo_scenario::overrides::set_real(k, *v))
         .collect())
 }
 

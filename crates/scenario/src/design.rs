@@ -171,12 +171,11 @@ pub struct Design {
 }
 
 impl Design {
-    /// The settings as `key=value` overrides (a real's shortest exact form, so that they parse
-    /// back to the same bits).
+    /// The settings as `key=value` overrides ([`crate::overrides::set_real`]).
     pub fn overrides(&self) -> Vec<String> {
         self.settings
             .iter()
-            .map(|(k, v)| format!("{k}={v:?}"))
+            .map(|(k, v)| crate::overrides::set_real(k, *v))
             .collect()
     }
 }

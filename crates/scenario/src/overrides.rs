@@ -42,6 +42,12 @@ pub fn parse_value(text: &str) -> Value {
     }
 }
 
+/// The `key=value` override that sets `key` to the real `value`, in the real's shortest exact
+/// form (so that it parses back to the same bits).
+pub fn set_real(key: &str, value: f64) -> String {
+    format!("{key}={value:?}")
+}
+
 /// Applies one `key=value` override by its dotted path, creating tables on the way.
 pub fn apply_set(table: &mut Table, assignment: &str) -> Result<(), ScenarioError> {
     let (key, value) = assignment.split_once('=').ok_or_else(|| {
