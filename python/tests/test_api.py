@@ -155,6 +155,9 @@ def test_evaluate_scores_as_the_run_does(tmp_path):
     assert [m.fitness for m in many] == [rec["fitness_mm"]] * 2
     human = magevo.evaluate(exp, "human")
     assert human.fitness == json.loads((tmp_path / "run/run.json").read_text())["human_mm"]
+    # The description a cluster executor sends names the problem and carries its scenario.
+    desc = json.loads(magevo.load_experiment(scenario__duration_s=0.01).problem_description())
+    assert desc["problem"] == "robot" and "frequency_hz" in desc["scenario"]
 
 
 def test_cmaes_ask_tell_converges_and_pickles():
