@@ -539,4 +539,11 @@ fn field_frequency_searched_with_the_magnetization() {
     assert_eq!(rank1["rank"], 1, "{v:#}");
     assert_eq!(rank1["settings"]["field.frequency_hz"].as_f64(), Some(hz));
     assert_eq!(rank1["verify_fitness_mm"].as_f64(), Some(run_best));
+    // verify.csv carries it too, as a column named by the key; the human design leaves it empty.
+    let c = read_csv(&out.join("verify").join("verify.csv"));
+    let col = c.col("field.frequency_hz");
+    let rank = c.col("rank");
+    let by_rank = |r: &str| c.rows.iter().find(|row| row[rank] == r).unwrap()[col].clone();
+    assert_eq!(by_rank("1").parse::<f64>().ok(), Some(hz), "{:?}", c.rows);
+    assert_eq!(by_rank("0"), "", "{:?}", c.rows);
 }

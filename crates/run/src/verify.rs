@@ -274,12 +274,23 @@ fn write_verification(
     dim: usize,
     rows: &[VerifiedDesign],
 ) -> Result<(), RunError> {
+    // One column per searched scenario key, after the fixed ones, so a co-designed best's
+    // settings sit beside its fitness; the human design leaves them empty.
+    let keys: std::collections::BTreeSet<&str> = rows
+        .iter()
+        .flat_map(|r| r.settings.keys().map(String::as_str))
+        .collect();
     let mut csv = String::from(
-        "rank,generation,index,search_fitness_mm,verify_fitness_mm,verify_distance_mm,verify_reason,wall_s\n",
+        "rank,generation,index,search_fitness_mm,verify_fitness_mm,verify_distance_mm,verify_reason,wall_s",
     );
+    for k in &keys {
+        csv.push(',');
+        csv.push_str(k);
+    }
+    csv.push('\n');
     for r in rows {
         csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{}",
             r.rank,
             r.generation,
             r.index,
@@ -289,6 +300,13 @@ fn write_verification(
             r.verify_reason,
             r.wall_s
         ));
+        for k in &keys {
+            csv.push(',');
+            if let Some(v) = r.settings.get(*k) {
+                csv.push_str(&v.to_string());
+            }
+        }
+        csv.push('\n');
     }
     let p = dir.join("verify.csv");
     atomic_write(&p, csv.as_bytes()).map_err(RunError::io(&p))?;
