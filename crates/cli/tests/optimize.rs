@@ -467,6 +467,26 @@ fn field_frequency_searched_with_the_magnetization() {
         gene.abs() > 1.0 || (hz - expected).abs() < 1e-9,
         "{hz} vs {expected}"
     );
+    // The best's own field is recorded (six cycles at its frequency) and drawn by the report
+    // beside the scenario's.
+    let field = read_csv(&out.join("gait").join("best_field.csv"));
+    let span = *field.f64s("t_s").last().unwrap();
+    assert!((span - 6.0 / hz).abs() < 1e-3 * span, "{span} s at {hz} Hz");
+    let rep = d.path().join("rep");
+    run_ok(d.path(), &["report", s(&out), "--out", s(&rep)]);
+    let html = std::fs::read_to_string(rep.join("report.html")).unwrap();
+    assert!(
+        html.contains("the best design's field"),
+        "no best field figure"
+    );
+    assert!(
+        std::fs::read_dir(&rep).unwrap().any(|e| e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .starts_with("field_best_")),
+        "no field_best_ image"
+    );
 
     // simulate --design best.toml runs at the design's frequency and reproduces the fitness.
     let sim = d.path().join("sim_best");

@@ -14,6 +14,7 @@
 //! | `field.csv`                | [`write_field`]       | no       |
 //! | `gait/best_trajectory.csv` | [`write_trajectory`]  | no       |
 //! | `gait/human_trajectory.csv`| [`write_trajectory`]  | no       |
+//! | `gait/best_field.csv`      | [`write_field`]       | no (only when the best has searched keys) |
 
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::{BTreeMap, HashMap};
@@ -34,6 +35,9 @@ pub const BEST_FILE: &str = "best.toml";
 pub const FIELD_FILE: &str = "field.csv";
 /// `gait/best_trajectory.csv` (relative to the run directory)
 pub const BEST_GAIT_FILE: &str = "gait/best_trajectory.csv";
+/// `gait/best_field.csv` (relative to the run directory): the field the best design walked in,
+/// written only when the run searches scenario keys (which may change the field).
+pub const BEST_FIELD_FILE: &str = "gait/best_field.csv";
 /// `gait/human_trajectory.csv` (relative to the run directory)
 pub const HUMAN_GAIT_FILE: &str = "gait/human_trajectory.csv";
 /// `trajectory.csv` (written by `magevo simulate`)
@@ -833,6 +837,8 @@ pub struct RunDir {
     /// `evaluations.jsonl` (may not exist; read it with [`read_evaluations`]).
     pub evaluations_path: PathBuf,
     pub field: Option<FieldSeries>,
+    /// `gait/best_field.csv`: the best design's own field, when the run searches scenario keys.
+    pub best_field: Option<FieldSeries>,
     /// `gait/best_trajectory.csv`
     pub best_gait: Option<Trajectory>,
     /// `gait/human_trajectory.csv`
@@ -921,6 +927,7 @@ pub fn read_run_dir(path: &Path) -> Result<RunDir, FileError> {
         best: optional(&path.join(BEST_FILE), read_design)?,
         evaluations_path: path.join(EVALUATIONS_FILE),
         field: optional(&path.join(FIELD_FILE), read_field)?,
+        best_field: optional(&path.join(BEST_FIELD_FILE), read_field)?,
         best_gait: optional(&path.join(BEST_GAIT_FILE), read_trajectory)?,
         human_gait: optional(&path.join(HUMAN_GAIT_FILE), read_trajectory)?,
         verification: optional(&path.join(VERIFY_FILE), read_verification)?,

@@ -569,13 +569,25 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
         });
     }
 
-    // Field.
+    // Field: the scenario's, then the own field of each group's best design where its searched
+    // keys changed it.
     match runs.iter().find(|r| r.field.is_some()) {
         Some(r) => {
             let f = plot::field_components(r.field.as_ref().expect("found"), &out.join("field"))?;
+            let mut figures = vec![(f, format!("Field program (from {})", r.path.display()))];
+            for ((label, s), best_run) in groups.iter().map(|(l, _)| l).zip(&slugs).zip(&best_runs)
+            {
+                if let Some((r, field)) =
+                    best_run.and_then(|r| r.best_field.as_ref().map(|f| (r, f)))
+                {
+                    let f = plot::field_components(field, &out.join(format!("field_best_{s}")))?;
+                    let settings = r.best.as_ref().map(settings_text).unwrap_or_default();
+                    figures.push((f, format!("{label}: the best design's field{settings}")));
+                }
+            }
             sections.push(Section {
                 title: "Applied field".into(),
-                figures: vec![(f, format!("Field program (from {})", r.path.display()))],
+                figures,
                 html: String::new(),
             });
         }

@@ -49,6 +49,8 @@ pub struct RunPaths {
     pub human_gait: PathBuf,
     /// gait/best_trajectory.csv
     pub best_gait: PathBuf,
+    /// gait/best_field.csv
+    pub best_field: PathBuf,
 }
 
 impl RunPaths {
@@ -65,6 +67,7 @@ impl RunPaths {
             field: dir.join("field.csv"),
             human_gait: dir.join("gait").join("human_trajectory.csv"),
             best_gait: dir.join("gait").join("best_trajectory.csv"),
+            best_field: dir.join("gait").join("best_field.csv"),
         }
     }
 }
@@ -262,6 +265,7 @@ pub fn write_best(
         .design_space()
         .and_then(|space| space.decode(&best.x).ok())
         .unwrap_or_default();
+    let overrides = decoded.overrides();
     let design = DesignFile {
         fitness_mm: Some(best.fitness),
         encoding: exp.config.encoding.name().into(),
@@ -280,6 +284,16 @@ pub fn write_best(
         std::fs::create_dir_all(paths.best_gait.parent().expect("has a parent"))
             .map_err(RunError::io(&paths.dir))?;
         write_trajectory(&paths.best_gait, &to_trajectory(s.config.dim, t))?;
+    }
+    // A searched key may change the field (its frequency, say): record the best's own field so
+    // the report can draw it; the run's field.csv is the scenario's before the search.
+    // (The overrides cannot fail here: the best was simulated with them.)
+    if let Some(s) = exp.scenario.as_ref().filter(|_| !overrides.is_empty()) {
+        if let Ok(best_scenario) = s.with_overrides(&overrides, "the best design's searched keys") {
+            std::fs::create_dir_all(paths.best_field.parent().expect("has a parent"))
+                .map_err(RunError::io(&paths.dir))?;
+            write_field(&paths.best_field, &field_series(&best_scenario))?;
+        }
     }
     Ok(())
 }
