@@ -1,6 +1,7 @@
 //! The self-contained HTML report (`magevo report RUN_DIR... --out DIR`): built from run
 //! directories alone.
 
+use crate::escape_markup as esc;
 use crate::files::{
     atomic_write, read_run_dir, DesignFile, FileError, GenerationRow, RunDir, Trajectory,
 };
@@ -82,20 +83,6 @@ fn slug(s: &str) -> String {
     } else {
         o
     }
-}
-
-fn esc(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            c => o.push(c),
-        }
-    }
-    o
 }
 
 fn mm(x: Option<f64>) -> String {

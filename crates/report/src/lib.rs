@@ -14,4 +14,20 @@ pub mod html;
 pub mod plot;
 pub mod vtk;
 
+/// Escapes text for HTML and XML (the report and the VTK files): `& < > "`. Every attribute this
+/// crate writes is double-quoted, so apostrophes need no escape.
+pub(crate) fn escape_markup(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            c => o.push(c),
+        }
+    }
+    o
+}
+
 pub use html::{build_report, default_out_dir, GroupSummary, ReportError, ReportSummary};

@@ -3,6 +3,7 @@
 //! their times. Every file is written atomically and the `.pvd` is rewritten after every frame, so
 //! an interrupted run still opens. Positions are in mm.
 
+use crate::escape_markup;
 use crate::files::atomic_write;
 use base64::Engine as _;
 use std::fmt::Write as _;
@@ -64,21 +65,6 @@ pub struct VtkSeries {
 
 fn invalid(msg: String) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidInput, msg)
-}
-
-fn xml_escape(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            '\'' => o.push_str("&apos;"),
-            c => o.push(c),
-        }
-    }
-    o
 }
 
 impl VtkSeries {
@@ -157,7 +143,7 @@ impl VtkSeries {
                 s,
                 "    <DataSet timestep=\"{}\" group=\"\" part=\"0\" file=\"{}\"/>",
                 fmt_time(*t),
-                xml_escape(file)
+                escape_markup(file)
             );
         }
         s.push_str("  </Collection>\n</VTKFile>\n");
@@ -187,7 +173,7 @@ fn data_array(out: &mut String, enc: VtkEncoding, name: Option<&str>, comps: usi
     };
     let _ = write!(out, "        <DataArray type=\"{ty}\"");
     if let Some(n) = name {
-        let _ = write!(out, " Name=\"{}\"", xml_escape(n));
+        let _ = write!(out, " Name=\"{}\"", escape_markup(n));
     }
     if comps > 1 {
         let _ = write!(out, " NumberOfComponents=\"{comps}\"");
@@ -296,10 +282,10 @@ fn vtu_xml(enc: VtkEncoding, t_s: f64, pos: &[[f32; 3]], arrays: &[PointArray]) 
     });
     s.push_str("      <PointData");
     if let Some(n) = first_scalar {
-        let _ = write!(s, " Scalars=\"{}\"", xml_escape(n));
+        let _ = write!(s, " Scalars=\"{}\"", escape_markup(n));
     }
     if let Some(n) = first_vector {
-        let _ = write!(s, " Vectors=\"{}\"", xml_escape(n));
+        let _ = write!(s, " Vectors=\"{}\"", escape_markup(n));
     }
     s.push_str(">\n");
     for a in arrays {
