@@ -3,7 +3,7 @@
 //! Streamable: [`AnimWriter::new`], [`AnimWriter::push`] per frame, [`AnimWriter::finish`]; only the
 //! current frame is held in memory. [`write_animation`] wraps it for a slice of frames.
 
-use crate::plot::{direction_color, ensure_font};
+use crate::plot::{direction_color, draw_arrow, ensure_font, ArrowStyle};
 use plotters::prelude::*;
 use std::collections::HashMap;
 use std::io::{self, BufWriter, Read, Write};
@@ -450,6 +450,13 @@ const FLOOR: [u8; 3] = [225, 222, 215];
 const FLOOR_LINE: [u8; 3] = [90, 90, 90];
 const INK: [u8; 3] = [30, 30, 30];
 const FIELD: [u8; 3] = [200, 30, 30];
+/// The frame's arrows (magnetization and field gauge): a short arrow is left out.
+const ARROW: ArrowStyle = ArrowStyle {
+    width: 2,
+    head_len: 9.0,
+    head_fraction: 0.4,
+    dot_when_short: false,
+};
 
 fn render_frame(
     rgb: &mut [u8],
@@ -531,6 +538,7 @@ fn render_frame(
             (cx - dx / 2.0, cy - dy / 2.0),
             (cx + dx / 2.0, cy + dy / 2.0),
             c(INK),
+            &ARROW,
         )?;
     }
     // field gauge, top right
@@ -550,6 +558,7 @@ fn render_frame(
             (gx, gy),
             (gx + by / bm * l, gy - bz / bm * l),
             c(FIELD),
+            &ARROW,
         )?;
     }
     let font = ("sans-serif", 14).into_font().color(&c(INK));
@@ -578,37 +587,6 @@ fn render_frame(
         ))?;
     }
     root.present()?;
-    Ok(())
-}
-
-fn draw_arrow<DB: DrawingBackend>(
-    root: &DrawingArea<DB, plotters::coord::Shift>,
-    tail: (f64, f64),
-    head: (f64, f64),
-    color: RGBColor,
-) -> Result<(), AnimError> {
-    let (dx, dy) = (head.0 - tail.0, head.1 - tail.1);
-    let len = (dx * dx + dy * dy).sqrt();
-    if len < 1.0 {
-        return Ok(());
-    }
-    let p = |x: f64, y: f64| (x.round() as i32, y.round() as i32);
-    let (ux, uy) = (dx / len, dy / len);
-    let hl = (len * 0.4).min(9.0);
-    let base = (head.0 - ux * hl, head.1 - uy * hl);
-    let hw = hl * 0.5;
-    root.draw(&PathElement::new(
-        vec![p(tail.0, tail.1), p(base.0, base.1)],
-        color.stroke_width(2),
-    ))?;
-    root.draw(&Polygon::new(
-        vec![
-            p(head.0, head.1),
-            p(base.0 - uy * hw, base.1 + ux * hw),
-            p(base.0 + uy * hw, base.1 - ux * hw),
-        ],
-        color.filled(),
-    ))?;
     Ok(())
 }
 

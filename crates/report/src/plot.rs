@@ -513,28 +513,39 @@ fn draw_compare<DB: DrawingBackend>(
 // Design arrows (Fig. 4.5)
 // ---------------------------------------------------------------------------------------------
 
-fn draw_arrow<DB: DrawingBackend>(
+/// How [`draw_arrow`] draws: the shaft's width in pixels, the head's length in pixels (at most
+/// `head_fraction` of the arrow), and whether an arrow shorter than a pixel shows as a dot.
+pub(crate) struct ArrowStyle {
+    pub width: u32,
+    pub head_len: f64,
+    pub head_fraction: f64,
+    pub dot_when_short: bool,
+}
+
+/// An arrow from `tail` to `head` (pixels): a shaft and a filled triangular head.
+pub(crate) fn draw_arrow<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     tail: (f64, f64),
     head: (f64, f64),
     color: RGBColor,
-    width: u32,
-    head_len: f64,
-) -> R {
+    style: &ArrowStyle,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let (dx, dy) = (head.0 - tail.0, head.1 - tail.1);
     let len = (dx * dx + dy * dy).sqrt();
     let p = |x: f64, y: f64| (x.round() as i32, y.round() as i32);
     if len < 1.0 {
-        root.draw(&Circle::new(p(head.0, head.1), 2, color.filled()))?;
+        if style.dot_when_short {
+            root.draw(&Circle::new(p(head.0, head.1), 2, color.filled()))?;
+        }
         return Ok(());
     }
     let (ux, uy) = (dx / len, dy / len);
-    let hl = head_len.min(len * 0.6);
+    let hl = style.head_len.min(len * style.head_fraction);
     let base = (head.0 - ux * hl, head.1 - uy * hl);
     let hw = hl * 0.5;
     root.draw(&PathElement::new(
         vec![p(tail.0, tail.1), p(base.0, base.1)],
-        color.stroke_width(width),
+        color.stroke_width(style.width),
     ))?;
     root.draw(&Polygon::new(
         vec![
@@ -639,8 +650,12 @@ fn draw_designs<DB: DrawingBackend>(
                 (ccx - vx / 2.0, ccy - vy / 2.0),
                 (ccx + vx / 2.0, ccy + vy / 2.0),
                 color,
-                3,
-                11.0,
+                &ArrowStyle {
+                    width: 3,
+                    head_len: 11.0,
+                    head_fraction: 0.6,
+                    dot_when_short: true,
+                },
             )?;
         }
     }
