@@ -7,7 +7,8 @@
 #                                   started, with its best so far and whether it is verified in 3D)
 #   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
-# Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/.
+# Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/
+# (MAGEVO_RESULTS names another folder; MAGEVO_BIN another magevo binary).
 # After the runs, the no-height-rule seed's best is simulated for 0.6 s, and the best design of each
 # finished run is verified in 3D (one `magevo verify` per study, so the human design is simulated
 # once per study) unless it already has verify/. These steps are not cut by MAX_WALL_S, so they
@@ -21,6 +22,8 @@ status_only=false
 max_wall=${1:-0}
 filter=${2:-}
 bin=${MAGEVO_BIN:-target/release/magevo}
+# Where the run directories live (another folder for a test or a second copy of the study).
+results=${MAGEVO_RESULTS:-results}
 $list_only || [ -x "$bin" ] || cargo build --release -p magevo
 start=$(date +%s)
 time_left() { echo $(( max_wall - ($(date +%s) - start) )); }
@@ -48,7 +51,7 @@ for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set sce
 if $status_only; then
   n_finished=0 n_started=0
   for entry in "${runs[@]}"; do
-    dir="results/${entry%%|*}"
+    dir="$results/${entry%%|*}"
     if [ ! -f "$dir/generations.csv" ]; then
       printf '%-42s not started\n' "$dir"
       continue
@@ -57,7 +60,8 @@ if $status_only; then
     # generation,evaluations,best_mm,best_so_far_mm,...: the last row's generation and best so far.
     last=$(tail -n 1 "$dir/generations.csv")
     IFS=, read -r gen _ _ best _ <<< "$last"
-    [ "$gen" = generation ] && gen=-1
+    # Only the header: killed before its first generation.
+    [ "$gen" = generation ] && { gen=-1; best=""; }
     # run.json's status: running (or killed while running), interrupted (resumable) or finished.
     status=$(grep -o '"status": "[a-z-]*"' "$dir/run.json" 2>/dev/null | cut -d'"' -f4)
     state="${status:-unknown} after $((gen + 1)) generations"
@@ -71,14 +75,14 @@ if $status_only; then
   exit 0
 fi
 if $list_only; then
-  for entry in "${runs[@]}"; do echo "results/${entry%%|*}"; done
+  for entry in "${runs[@]}"; do echo "$results/${entry%%|*}"; done
   exit 0
 fi
 for entry in "${runs[@]}"; do
   # entry = "dir|arguments" or "dir|arguments|label" (a label where the default one, built from
   # algorithm, restart rule, preset and encoding, would not tell the study apart in the report)
   IFS='|' read -r dir args label <<< "$entry"
-  dir="results/$dir"
+  dir="$results/$dir"
   labelset=()
   [ -n "$label" ] && labelset=(--set "label=\"$label\"")
   [[ -n "$filter" && "$dir" != *"$filter"* ]] && continue
@@ -102,7 +106,7 @@ done
 # Thesis Fig. 3.2-3.3: does the best design found without the height rule walk, or only flip?
 # Its best and the human design simulated for 0.6 s (three times the fitness window), animated.
 room_for_more || { echo "wall limit: the 0.6 s re-simulation and the 3D checks wait"; exit 0; }
-nh=results/cmaes-no-height/seed1
+nh=$results/cmaes-no-height/seed1
 if grep -q '"status": "finished"' "$nh/run.json" 2>/dev/null && [ ! -f "$nh/long-0.6s/best/summary.json" ]; then
   for d in "best:$nh/best.toml" "human:human"; do
     "$bin" simulate --design "${d#*:}" --dim 2 --duration 0.6 --set fitness.height_rule.rule=none \
@@ -111,9 +115,9 @@ if grep -q '"status": "finished"' "$nh/run.json" 2>/dev/null && [ ! -f "$nh/long
 fi
 # The runs are done: verify the best design of each finished one in 3D, one batch per study.
 for study in $(for entry in "${runs[@]}"; do d=${entry%%|*}; echo "${d%/*}"; done | uniq); do
-  [[ -n "$filter" && "results/$study/" != *"$filter"* ]] && continue
+  [[ -n "$filter" && "$results/$study/" != *"$filter"* ]] && continue
   todo=()
-  for dir in results/"$study"/seed*; do
+  for dir in "$results/$study"/seed*; do
     grep -q '"status": "finished"' "$dir/run.json" 2>/dev/null || continue
     [ -f "$dir/verify/verify.json" ] || todo+=("$dir")
   done
