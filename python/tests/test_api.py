@@ -2,6 +2,7 @@
 
 import json
 import pickle
+import re
 import subprocess
 import threading
 import time
@@ -120,7 +121,9 @@ def test_simulate_and_report_subcommands_match_the_cli(cli, tmp_path):
     c = subprocess.run([cli, *args, "-q", "--out", str(tmp_path / "c")], check=True,
                        capture_output=True, text=True)
     p = pym([*args, "--out", str(tmp_path / "p")])
-    strip = lambda out: [l.split(" s wall")[0] for l in out.splitlines() if not l.startswith("wrote")]
+    # The wall time and the rate differ from run to run: compare each line without them.
+    strip = lambda out: [re.sub(r"[0-9.]+ s wall.*$", "", l) for l in out.splitlines()
+                         if not l.startswith("wrote")]
     assert strip(p.stdout) == strip(c.stdout)
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("c", "p"))
     for d in (a, b):
