@@ -522,6 +522,14 @@ pub(crate) struct ArrowStyle {
     pub dot_when_short: bool,
 }
 
+/// The design figure's arrows: a zero magnetization still shows, as a dot.
+const DESIGN_ARROW: ArrowStyle = ArrowStyle {
+    width: 3,
+    head_len: 11.0,
+    head_fraction: 0.6,
+    dot_when_short: true,
+};
+
 /// An arrow from `tail` to `head` (pixels): a shaft and a filled triangular head.
 pub(crate) fn draw_arrow<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -650,12 +658,7 @@ fn draw_designs<DB: DrawingBackend>(
                 (ccx - vx / 2.0, ccy - vy / 2.0),
                 (ccx + vx / 2.0, ccy + vy / 2.0),
                 color,
-                &ArrowStyle {
-                    width: 3,
-                    head_len: 11.0,
-                    head_fraction: 0.6,
-                    dot_when_short: true,
-                },
+                &DESIGN_ARROW,
             )?;
         }
     }
