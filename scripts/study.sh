@@ -9,10 +9,11 @@
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/
 # (MAGEVO_RESULTS names another folder; MAGEVO_BIN another magevo binary).
-# After the runs, the no-height-rule seed's best is simulated for 0.6 s, and the best design of each
-# finished run is verified in 3D (one `magevo verify` per study, so the human design is simulated
-# once per study) unless it already has verify/. These steps are not cut by MAX_WALL_S, so they
-# only start while at least 30 minutes of it are left.
+# As soon as every seed of a study is finished, the best design of each is verified in 3D (one
+# `magevo verify` per study, so the human design is simulated once per study) unless it already has
+# verify/, and the no-height-rule seed's best is simulated for 0.6 s; at the end, every finished
+# run not yet verified is (a study only partly run included). These steps are not cut by
+# MAX_WALL_S, so they only start while at least 30 minutes of it are left.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 list_only=false
@@ -78,6 +79,36 @@ if $list_only; then
   for entry in "${runs[@]}"; do echo "$results/${entry%%|*}"; done
   exit 0
 fi
+# Thesis Fig. 3.2-3.3: does the best design found without the height rule walk, or only flip?
+# Its best and the human design simulated for 0.6 s (three times the fitness window), animated.
+long_no_height() {
+  local nh=$results/cmaes-no-height/seed1
+  grep -q '"status": "finished"' "$nh/run.json" 2>/dev/null || return 0
+  [ -f "$nh/long-0.6s/best/summary.json" ] && return 0
+  room_for_more || { echo "wall limit: the 0.6 s re-simulation waits"; return 0; }
+  for d in "best:$nh/best.toml" "human:human"; do
+    "$bin" simulate --design "${d#*:}" --dim 2 --duration 0.6 --set fitness.height_rule.rule=none \
+      --animate 5 --out "$nh/long-0.6s/${d%%:*}" -q || true
+  done
+}
+# verify_study STUDY all|finished: verify in 3D the finished seeds of STUDY that have no verify/
+# yet, in one batch; with `all`, only once every seed of the study in the list is finished.
+verify_study() {
+  local study=$1 need=$2 todo=() entry dir
+  for entry in "${runs[@]}"; do
+    [[ "${entry%%|*}" == "$study"/* ]] || continue
+    dir="$results/${entry%%|*}"
+    if grep -q '"status": "finished"' "$dir/run.json" 2>/dev/null; then
+      [ -f "$dir/verify/verify.json" ] || todo+=("$dir")
+    elif [ "$need" = all ]; then
+      return 0
+    fi
+  done
+  [ ${#todo[@]} -eq 0 ] && return 0
+  room_for_more || { echo "wall limit: the 3D check of $study waits"; return 0; }
+  echo "verify ${todo[*]}"
+  "$bin" verify "${todo[@]}" --dim 3 --top 1 || true
+}
 for entry in "${runs[@]}"; do
   # entry = "dir|arguments" or "dir|arguments|label" (a label where the default one, built from
   # algorithm, restart rule, preset and encoding, would not tell the study apart in the report)
@@ -86,43 +117,32 @@ for entry in "${runs[@]}"; do
   labelset=()
   [ -n "$label" ] && labelset=(--set "label=\"$label\"")
   [[ -n "$filter" && "$dir" != *"$filter"* ]] && continue
-  if [ -f "$dir/run.json" ] && grep -q '"status": "finished"' "$dir/run.json"; then continue; fi
-  wall=()
-  if [ "$max_wall" != 0 ]; then
-    left=$(time_left)
-    [ "$left" -le 0 ] && { echo "wall limit reached"; exit 0; }
-    wall=(--max-wall "$left")
+  if ! grep -q '"status": "finished"' "$dir/run.json" 2>/dev/null; then
+    wall=()
+    if [ "$max_wall" != 0 ]; then
+      left=$(time_left)
+      [ "$left" -le 0 ] && { echo "wall limit reached"; exit 0; }
+      wall=(--max-wall "$left")
+    fi
+    if [ -f "$dir/checkpoint.json" ]; then
+      echo "resume $dir"
+      "$bin" optimize --out "$dir" --resume -q "${wall[@]}" || true
+    else
+      echo "start  $dir: magevo optimize $args ${labelset[*]} --out $dir"
+      mkdir -p "$(dirname "$dir")"
+      # shellcheck disable=SC2086
+      "$bin" optimize $args "${labelset[@]}" --out "$dir" -q "${wall[@]}" || true
+    fi
   fi
-  if [ -f "$dir/checkpoint.json" ]; then
-    echo "resume $dir"
-    "$bin" optimize --out "$dir" --resume -q "${wall[@]}" || true
-  else
-    echo "start  $dir: magevo optimize $args ${labelset[*]} --out $dir"
-    mkdir -p "$(dirname "$dir")"
-    # shellcheck disable=SC2086
-    "$bin" optimize $args "${labelset[@]}" --out "$dir" -q "${wall[@]}" || true
-  fi
+  # This run may complete its study: check that study now rather than after the whole list.
+  study=${dir#"$results"/}
+  study=${study%/*}
+  verify_study "$study" all
+  if [ "$study" = cmaes-no-height ]; then long_no_height; fi
 done
-# Thesis Fig. 3.2-3.3: does the best design found without the height rule walk, or only flip?
-# Its best and the human design simulated for 0.6 s (three times the fitness window), animated.
-room_for_more || { echo "wall limit: the 0.6 s re-simulation and the 3D checks wait"; exit 0; }
-nh=$results/cmaes-no-height/seed1
-if grep -q '"status": "finished"' "$nh/run.json" 2>/dev/null && [ ! -f "$nh/long-0.6s/best/summary.json" ]; then
-  for d in "best:$nh/best.toml" "human:human"; do
-    "$bin" simulate --design "${d#*:}" --dim 2 --duration 0.6 --set fitness.height_rule.rule=none \
-      --animate 5 --out "$nh/long-0.6s/${d%%:*}" -q || true
-  done
-fi
-# The runs are done: verify the best design of each finished one in 3D, one batch per study.
+# The runs are done: the steps above for whatever is still left (a study only partly run).
+long_no_height
 for study in $(for entry in "${runs[@]}"; do d=${entry%%|*}; echo "${d%/*}"; done | uniq); do
   [[ -n "$filter" && "$results/$study/" != *"$filter"* ]] && continue
-  todo=()
-  for dir in "$results/$study"/seed*; do
-    grep -q '"status": "finished"' "$dir/run.json" 2>/dev/null || continue
-    [ -f "$dir/verify/verify.json" ] || todo+=("$dir")
-  done
-  [ ${#todo[@]} -eq 0 ] && continue
-  room_for_more || { echo "wall limit: the remaining 3D checks wait"; exit 0; }
-  echo "verify ${todo[*]}"
-  "$bin" verify "${todo[@]}" --dim 3 --top 1 || true
+  verify_study "$study" finished
 done

@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo test --release   # the default members: every crate but the Python extension
-scripts/test-study-status.sh   # the study script's --status and --list
+scripts/test-study.sh   # the study script: --status, --list and its steps (with a stand-in binary)
 if [ "${MAGEVO_SKIP_PYTHON:-0}" != "1" ] && [ -x scripts/test-python.sh ]; then
   scripts/test-python.sh
 fi

@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# Tests `scripts/study.sh` on made-up results folders. `--status` and `--list`: a finished and
+# verified run, an interrupted one, one killed before its first generation, the rest not started.
+# The study itself with a stand-in `magevo` that logs its calls and writes what each would: runs
+# resumed or started, finished ones skipped, each study verified in 3D as soon as its last seed
+# finishes, the no-height seed's 0.6 s re-simulation, and the steps after a run held back when
+# less than half an hour of the wall limit is left.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+header="generation,evaluations,best_mm,best_so_far_mm,mean_mm,sigma"
+run() { # run DIR STATUS [LAST_ROW]
+  mkdir -p "$tmp/$1"
+  printf '{\n  "label": "x",\n  "status": "%s"\n}\n' "$2" > "$tmp/$1/run.json"
+  { echo "$header"; [ -z "${3:-}" ] || echo "$3"; } > "$tmp/$1/generations.csv"
+}
+run cmaes-thesis/seed1 finished "99,1200,2.1,2.5,1.0,0.3"
+mkdir -p "$tmp/cmaes-thesis/seed1/verify" && echo '{}' > "$tmp/cmaes-thesis/seed1/verify/verify.json"
+run cmaes-thesis/seed2 interrupted "66,804,1.9,2.0218,1.0,0.5"
+run ga-thesis/seed1 running
+
+fail() { echo "test-study: $*" >&2; exit 1; }
+status=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --status | sed 's/  */ /g')
+expect() { grep -qxF "$1" <<< "$status" || fail "no line \"$1\" in:"$'\n'"$status"; }
+expect "$tmp/cmaes-thesis/seed1 finished after 100 generations, best so far 2.5000 mm, verified in 3D"
+expect "$tmp/cmaes-thesis/seed2 interrupted after 67 generations, best so far 2.0218 mm"
+expect "$tmp/ga-thesis/seed1 running after 0 generations, best so far none"
+expect "$tmp/cmaes-thesis/seed3 not started"
+expect "1 of 46 runs finished, 2 started and not finished"
+
+list=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --list)
+[ "$(wc -l <<< "$list")" = 46 ] || fail "--list gave $(wc -l <<< "$list") runs, expected 46"
+[ "$(head -n 1 <<< "$list")" = "$tmp/cmaes-thesis/seed1" ] || fail "--list starts with $(head -n 1 <<< "$list")"
+[ "$(sort <<< "$list" | uniq -d)" = "" ] || fail "--list names a run twice"
+
+# The stand-in binary: optimize finishes its run, verify marks its runs verified, simulate writes
+# a summary; each call is logged with the results folder shortened to R.
+fake=$tmp/bin/magevo
+mkdir -p "$tmp/bin"
+cat > "$fake" <<'FAKE'
+#!/usr/bin/env bash
+echo "${*//$MAGEVO_RESULTS/R}" >> "$FAKE_LOG"
+cmd=$1; shift
+out=""
+for ((i = 1; i <= $#; i++)); do [ "${!i}" = --out ] && { j=$((i + 1)); out=${!j}; }; done
+case $cmd in
+  optimize) mkdir -p "$out"; echo '{"status": "finished"}' > "$out/run.json" ;;
+  verify) for a in "$@"; do [ -d "$a" ] && mkdir -p "$a/verify" && echo '{}' > "$a/verify/verify.json"; done ;;
+  simulate) mkdir -p "$out"; echo '{}' > "$out/summary.json" ;;
+esac
+FAKE
+chmod +x "$fake"
+study() { # study NAME MAX_WALL FILTER: run study.sh on a fresh folder $tmp/NAME, log in $tmp/NAME.log
+  local r=$tmp/$1
+  mkdir -p "$r"
+  : > "$tmp/$1.log"
+  MAGEVO_RESULTS="$r" MAGEVO_BIN="$fake" FAKE_LOG="$tmp/$1.log" scripts/study.sh "$2" "$3" > /dev/null
+}
+expect_log() { # expect_log NAME EXPECTED: the calls, one per line, in order
+  [ "$(cat "$tmp/$1.log")" = "$2" ] || fail "study $1 called:"$'\n'"$(cat "$tmp/$1.log")"$'\n'"expected:"$'\n'"$2"
+}
+finished() { mkdir -p "$tmp/$1"; echo '{"status": "finished"}' > "$tmp/$1/run.json"; }
+
+# Three studies; cmaes-thesis seeds 1-4 and ga-thesis seed 1 finished, cmaes-thesis seed 5 resumable.
+for s in 1 2 3 4; do finished a/cmaes-thesis/seed$s; done
+finished a/ga-thesis/seed1
+mkdir -p "$tmp/a/cmaes-thesis/seed5" && echo '{}' > "$tmp/a/cmaes-thesis/seed5/checkpoint.json"
+study a 0 thesis/
+seeds() { local s out=""; for s in 1 2 3 4 5; do out+=" R/$1/seed$s"; done; echo "${out# }"; }
+started() { echo "optimize $2 --out R/$1 -q"; }
+expect_log a "optimize --out R/cmaes-thesis/seed5 --resume -q
+verify $(seeds cmaes-thesis) --dim 3 --top 1
+$(for s in 2 3 4 5; do started ga-thesis/seed$s "--preset thesis --algorithm ga --seed $s"; done)
+verify $(seeds ga-thesis) --dim 3 --top 1
+$(for s in 1 2 3 4 5; do started cmaes-restart-thesis/seed$s "--preset thesis --seed $s --set restart.strategy=target --set restart.target=0.5 --set restart.by_generation=20"; done)
+verify $(seeds cmaes-restart-thesis) --dim 3 --top 1"
+
+# The no-height seed: verified, then its best and the human design simulated for 0.6 s.
+study b 0 no-height
+nh_long="--dim 2 --duration 0.6 --set fitness.height_rule.rule=none --animate 5"
+expect_log b "optimize --preset thesis --seed 1 --set scenario.fitness.height_rule.rule=none --set label=\"CMA-ES (thesis, no height rule)\" --out R/cmaes-no-height/seed1 -q
+verify R/cmaes-no-height/seed1 --dim 3 --top 1
+simulate --design R/cmaes-no-height/seed1/best.toml $nh_long --out R/cmaes-no-height/seed1/long-0.6s/best -q
+simulate --design human $nh_long --out R/cmaes-no-height/seed1/long-0.6s/human -q"
+
+# Under half an hour of the wall limit left: the runs go on (with the time left), the checks wait.
+study c 600 cmaes-direction/seed1
+grep -q "^optimize .*--out R/cmaes-direction/seed1 -q --max-wall [0-9]*$" "$tmp/c.log" ||
+  fail "study c called: $(cat "$tmp/c.log")"
+[ "$(wc -l < "$tmp/c.log")" = 1 ] || fail "study c verified with little time left: $(cat "$tmp/c.log")"
+echo "test-study: ok"
