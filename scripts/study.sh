@@ -4,7 +4,8 @@
 # Usage: scripts/study.sh [MAX_WALL_S] [FILTER]
 #        scripts/study.sh --list   (the run directories in study order, one per line; nothing runs)
 #        scripts/study.sh --status (each run's state: finished, stopped at generation N, or not
-#                                   started, with its best so far and whether it is verified in 3D)
+#                                   started, with its best so far and whether it is verified in 3D;
+#                                   then the time left at each study's measured rate)
 #   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/
@@ -51,18 +52,26 @@ for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --
 for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set scenario.field.frequency_hz=20|CMA-ES (thesis, 20 Hz)"); done
 if $status_only; then
   n_finished=0 n_started=0
+  # One line per run for the estimate of the time left: study, generations done, their wall time,
+  # the generation budget (empty when not started) and whether it finished.
+  progress=""
   for entry in "${runs[@]}"; do
     dir="$results/${entry%%|*}"
+    study=${entry%%|*}
+    study=${study%/*}
     if [ ! -f "$dir/generations.csv" ]; then
       printf '%-42s not started\n' "$dir"
+      progress+="$study 0 0 - 0"$'\n'
       continue
     fi
     n_started=$((n_started + 1))
-    # generation,evaluations,best_mm,best_so_far_mm,...: the last row's generation and best so far.
+    # generation,evaluations,best_mm,best_so_far_mm,...,wall_s: the last row's generation, best so
+    # far and the run's wall time up to then (over all its sessions).
     last=$(tail -n 1 "$dir/generations.csv")
-    IFS=, read -r gen _ _ best _ <<< "$last"
+    IFS=, read -r gen _ _ best _ _ _ _ wall <<< "$last"
     # Only the header: killed before its first generation.
-    [ "$gen" = generation ] && { gen=-1; best=""; }
+    [ "$gen" = generation ] && { gen=-1; best=""; wall=0; }
+    budget=$(grep -m 1 '^generations = ' "$dir/config.resolved.toml" 2>/dev/null | cut -d' ' -f3)
     # run.json's status: running (or killed while running), interrupted (resumable) or finished.
     status=$(grep -o '"status": "[a-z-]*"' "$dir/run.json" 2>/dev/null | cut -d'"' -f4)
     state="${status:-unknown} after $((gen + 1)) generations"
@@ -71,8 +80,27 @@ if $status_only; then
     verified=""
     [ -f "$dir/verify/verify.json" ] && verified=", verified in 3D"
     printf '%-42s %s, best so far %s%s\n' "$dir" "$state" "${best:-none}" "$verified"
+    progress+="$study $((gen + 1)) ${wall:-0} ${budget:--} $([ "$status" = finished ] && echo 1 || echo 0)"$'\n'
   done
   echo "$n_finished of ${#runs[@]} runs finished, $((n_started - n_finished)) started and not finished"
+  # The time left, from each study's own measured seconds per generation (its runs' wall time over
+  # their generations); a study none of whose runs has done a generation has no rate to go by.
+  awk '
+    { study[NR] = $1; done_[NR] = $2; fin[NR] = $5
+      if ($4 != "-") budget[$1] = $4
+      gens[$1] += $2; wall[$1] += $3 }
+    END {
+      for (i = 1; i <= NR; i++) {
+        s = study[i]
+        if (fin[i]) continue
+        if (gens[s] == 0 || !(s in budget)) { unknown++; continue }
+        left += (budget[s] - done_[i]) * wall[s] / gens[s]; counted++
+      }
+      if (counted) printf "time left: %.1f h for %d runs, at their studies\047 measured seconds per generation (3D checks not counted)", left / 3600, counted
+      else printf "time left: no estimate yet"
+      if (unknown) printf "; %d runs of studies with no generation done yet not counted", unknown
+      print ""
+    }' <<< "${progress%$'\n'}"
   exit 0
 fi
 if $list_only; then

@@ -9,15 +9,16 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-header="generation,evaluations,best_mm,best_so_far_mm,mean_mm,sigma"
+header="generation,evaluations,best_mm,best_so_far_mm,mean_mm,sigma,restart,failures,wall_s"
 run() { # run DIR STATUS [LAST_ROW]
   mkdir -p "$tmp/$1"
   printf '{\n  "label": "x",\n  "status": "%s"\n}\n' "$2" > "$tmp/$1/run.json"
+  printf 'label = "x"\ngenerations = 100\n' > "$tmp/$1/config.resolved.toml"
   { echo "$header"; [ -z "${3:-}" ] || echo "$3"; } > "$tmp/$1/generations.csv"
 }
-run cmaes-thesis/seed1 finished "99,1200,2.1,2.5,1.0,0.3"
+run cmaes-thesis/seed1 finished "99,1200,2.1,2.5,1.0,0.3,0,0,3000.5"
 mkdir -p "$tmp/cmaes-thesis/seed1/verify" && echo '{}' > "$tmp/cmaes-thesis/seed1/verify/verify.json"
-run cmaes-thesis/seed2 interrupted "66,804,1.9,2.0218,1.0,0.5"
+run cmaes-thesis/seed2 interrupted "66,804,1.9,2.0218,1.0,0.5,0,0,1999.5"
 run ga-thesis/seed1 running
 
 fail() { echo "test-study: $*" >&2; exit 1; }
@@ -28,6 +29,8 @@ expect "$tmp/cmaes-thesis/seed2 interrupted after 67 generations, best so far 2.
 expect "$tmp/ga-thesis/seed1 running after 0 generations, best so far none"
 expect "$tmp/cmaes-thesis/seed3 not started"
 expect "1 of 46 runs finished, 2 started and not finished"
+# cmaes-thesis: 5000 s over 167 generations; 33 + 3 x 100 generations left: 9970 s.
+expect "time left: 2.8 h for 4 runs, at their studies' measured seconds per generation (3D checks not counted); 41 runs of studies with no generation done yet not counted"
 
 list=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --list)
 [ "$(wc -l <<< "$list")" = 46 ] || fail "--list gave $(wc -l <<< "$list") runs, expected 46"
