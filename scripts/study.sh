@@ -10,6 +10,11 @@
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/
 # (MAGEVO_RESULTS names another folder; MAGEVO_BIN another magevo binary).
+# MAGEVO_JOBS=N runs N runs at once, each on MAGEVO_WORKERS cores (default: the cores over N), for a
+# machine with more cores than a generation has candidates (λ = 12). Every run, and every study's
+# 3D check, is taken under a lock (flock on <dir>.lock, released when its holder exits, however it
+# exits), so several jobs, or study.sh started on several machines over one shared results folder,
+# never run the same thing twice.
 # As soon as every seed of a study is finished, the best design of each is verified in 3D (one
 # `magevo verify` per study, so the human design is simulated once per study) unless it already has
 # verify/, and the no-height-rule seed's best is simulated for 0.6 s; at the end, every finished
@@ -27,6 +32,15 @@ bin=${MAGEVO_BIN:-target/release/magevo}
 # Where the run directories live (another folder for a test or a second copy of the study).
 results=${MAGEVO_RESULTS:-results}
 $list_only || [ -x "$bin" ] || cargo build --release -p magevo
+jobs=${MAGEVO_JOBS:-1}
+[[ "$jobs" =~ ^[1-9][0-9]*$ ]] || { echo "study.sh: MAGEVO_JOBS=$jobs is not a whole number >= 1" >&2; exit 2; }
+workers=()
+if [ -n "${MAGEVO_WORKERS:-}" ] || [ "$jobs" -gt 1 ]; then
+  w=${MAGEVO_WORKERS:-$(( $(nproc) / jobs ))}
+  [[ "$w" =~ ^[0-9]+$ ]] || { echo "study.sh: MAGEVO_WORKERS=$w is not a whole number" >&2; exit 2; }
+  [ "$w" -ge 1 ] || w=1
+  workers=(--workers "$w")
+fi
 start=$(date +%s)
 time_left() { echo $(( max_wall - ($(date +%s) - start) )); }
 # The steps after the runs cannot be cut short: start them only with half an hour left.
@@ -107,11 +121,29 @@ if $list_only; then
   for entry in "${runs[@]}"; do echo "$results/${entry%%|*}"; done
   exit 0
 fi
+# with_lock WAIT_S NAME COMMAND...: run COMMAND holding the lock NAME.lock, waiting up to WAIT_S
+# for it; if another job or machine holds it longer, skip COMMAND (status 0 either way). The lock
+# goes with the file descriptor, so a job killed in any way, even by kill -9, leaves none behind.
+with_lock() {
+  local wait_s=$1 name=$2 fd
+  shift 2
+  mkdir -p "$(dirname "$name")"
+  exec {fd}> "$name.lock"
+  if flock -w "$wait_s" "$fd"; then
+    "$@" || true
+  else
+    echo "skip   $name: another job holds it"
+  fi
+  exec {fd}>&-
+}
+finished() { grep -q '"status": "finished"' "$1/run.json" 2>/dev/null; }
+# held NAME: another job or machine holds NAME.lock now.
+held() { [ -e "$1.lock" ] && ! flock -n "$1.lock" true; }
 # Thesis Fig. 3.2-3.3: does the best design found without the height rule walk, or only flip?
 # Its best and the human design simulated for 0.6 s (three times the fitness window), animated.
+nh=$results/cmaes-no-height/seed1
 long_no_height() {
-  local nh=$results/cmaes-no-height/seed1
-  grep -q '"status": "finished"' "$nh/run.json" 2>/dev/null || return 0
+  finished "$nh" || return 0
   [ -f "$nh/long-0.6s/best/summary.json" ] && return 0
   room_for_more || { echo "wall limit: the 0.6 s re-simulation waits"; return 0; }
   for d in "best:$nh/best.toml" "human:human"; do
@@ -120,57 +152,76 @@ long_no_height() {
   done
 }
 # verify_study STUDY all|finished: verify in 3D the finished seeds of STUDY that have no verify/
-# yet, in one batch; with `all`, only once every seed of the study in the list is finished.
+# yet, in one batch; with `all`, only once every seed of the study in the list is finished; with
+# `finished`, unless a seed still runs elsewhere (whoever finishes it checks the study).
 verify_study() {
   local study=$1 need=$2 todo=() entry dir
   for entry in "${runs[@]}"; do
     [[ "${entry%%|*}" == "$study"/* ]] || continue
     dir="$results/${entry%%|*}"
-    if grep -q '"status": "finished"' "$dir/run.json" 2>/dev/null; then
+    if finished "$dir"; then
       [ -f "$dir/verify/verify.json" ] || todo+=("$dir")
-    elif [ "$need" = all ]; then
+    elif [ "$need" = all ] || held "$dir"; then
       return 0
     fi
   done
   [ ${#todo[@]} -eq 0 ] && return 0
   room_for_more || { echo "wall limit: the 3D check of $study waits"; return 0; }
   echo "verify ${todo[*]}"
-  "$bin" verify "${todo[@]}" --dim 3 --top 1 || true
+  "$bin" verify "${todo[@]}" --dim 3 --top 1 "${workers[@]}" || true
 }
-for entry in "${runs[@]}"; do
-  # entry = "dir|arguments" or "dir|arguments|label" (a label where the default one, built from
-  # algorithm, restart rule, preset and encoding, would not tell the study apart in the report)
-  IFS='|' read -r dir args label <<< "$entry"
-  dir="$results/$dir"
-  labelset=()
+# run_one DIR ARGS LABEL: resume DIR from its checkpoint, or start it (nothing if it is finished;
+# checked again here, under the run's lock, as another job may have just finished it).
+run_one() {
+  local dir=$1 args=$2 label=$3 labelset=() wall=() left
+  finished "$dir" && return 0
   [ -n "$label" ] && labelset=(--set "label=\"$label\"")
-  [[ -n "$filter" && "$dir" != *"$filter"* ]] && continue
-  if ! grep -q '"status": "finished"' "$dir/run.json" 2>/dev/null; then
-    wall=()
-    if [ "$max_wall" != 0 ]; then
-      left=$(time_left)
-      [ "$left" -le 0 ] && { echo "wall limit reached"; exit 0; }
-      wall=(--max-wall "$left")
-    fi
-    if [ -f "$dir/checkpoint.json" ]; then
-      echo "resume $dir"
-      "$bin" optimize --out "$dir" --resume -q "${wall[@]}" || true
-    else
-      echo "start  $dir: magevo optimize $args ${labelset[*]} --out $dir"
-      mkdir -p "$(dirname "$dir")"
-      # shellcheck disable=SC2086
-      "$bin" optimize $args "${labelset[@]}" --out "$dir" -q "${wall[@]}" || true
-    fi
+  if [ "$max_wall" != 0 ]; then
+    left=$(time_left)
+    [ "$left" -le 0 ] && return 0
+    wall=(--max-wall "$left")
   fi
-  # This run may complete its study: check that study now rather than after the whole list.
-  study=${dir#"$results"/}
-  study=${study%/*}
-  verify_study "$study" all
-  if [ "$study" = cmaes-no-height ]; then long_no_height; fi
-done
+  if [ -f "$dir/checkpoint.json" ]; then
+    echo "resume $dir"
+    "$bin" optimize --out "$dir" --resume -q "${workers[@]}" "${wall[@]}" || true
+  else
+    echo "start  $dir: magevo optimize $args ${labelset[*]} --out $dir"
+    # shellcheck disable=SC2086
+    "$bin" optimize $args "${labelset[@]}" --out "$dir" -q "${workers[@]}" "${wall[@]}" || true
+  fi
+}
+# One job: down the list, each run not finished and not held by another job, then its study's
+# steps if it was the study's last seed.
+work() {
+  local entry dir args label study
+  for entry in "${runs[@]}"; do
+    # entry = "dir|arguments" or "dir|arguments|label" (a label where the default one, built
+    # from algorithm, restart rule, preset and encoding, would not tell the study apart)
+    IFS='|' read -r dir args label <<< "$entry"
+    study=${dir%/*}
+    dir="$results/$dir"
+    [[ -n "$filter" && "$dir" != *"$filter"* ]] && continue
+    if [ "$max_wall" != 0 ] && [ "$(time_left)" -le 0 ]; then echo "wall limit reached"; return 0; fi
+    finished "$dir" || with_lock 0 "$dir" run_one "$dir" "$args" "$label"
+    # This run may complete its study: check that study now rather than after the whole list
+    # (waiting a little for the lock: another job's check that finds nothing to do is quick).
+    with_lock 10 "$results/$study/verify" verify_study "$study" all
+    if [ "$study" = cmaes-no-height ]; then with_lock 10 "$nh/long-0.6s" long_no_height; fi
+  done
+}
+if [ "$jobs" = 1 ]; then
+  work
+else
+  for ((j = 0; j < jobs; j++)); do
+    work &
+    # Staggered, so that the jobs take the first runs in list order.
+    sleep 1
+  done
+  wait
+fi
 # The runs are done: the steps above for whatever is still left (a study only partly run).
-long_no_height
+with_lock 10 "$nh/long-0.6s" long_no_height
 for study in $(for entry in "${runs[@]}"; do d=${entry%%|*}; echo "${d%/*}"; done | uniq); do
   [[ -n "$filter" && "$results/$study/" != *"$filter"* ]] && continue
-  verify_study "$study" finished
+  with_lock 10 "$results/$study/verify" verify_study "$study" finished
 done

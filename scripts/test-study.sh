@@ -3,8 +3,8 @@
 # verified run, an interrupted one, one killed before its first generation, the rest not started.
 # The study itself with a stand-in `magevo` that logs its calls and writes what each would: runs
 # resumed or started, finished ones skipped, each study verified in 3D as soon as its last seed
-# finishes, the no-height seed's 0.6 s re-simulation, and the steps after a run held back when
-# less than half an hour of the wall limit is left.
+# finishes, the no-height seed's 0.6 s re-simulation, the steps after a run held back when less
+# than half an hour of the wall limit is left, several jobs at once, and a run another holds.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tmp=$(mktemp -d)
@@ -48,7 +48,7 @@ cmd=$1; shift
 out=""
 for ((i = 1; i <= $#; i++)); do [ "${!i}" = --out ] && { j=$((i + 1)); out=${!j}; }; done
 case $cmd in
-  optimize) mkdir -p "$out"; echo '{"status": "finished"}' > "$out/run.json" ;;
+  optimize) sleep "${FAKE_SLEEP:-0}"; mkdir -p "$out"; echo '{"status": "finished"}' > "$out/run.json" ;;
   verify) for a in "$@"; do [ -d "$a" ] && mkdir -p "$a/verify" && echo '{}' > "$a/verify/verify.json"; done ;;
   simulate) mkdir -p "$out"; echo '{}' > "$out/summary.json" ;;
 esac
@@ -58,7 +58,7 @@ study() { # study NAME MAX_WALL FILTER: run study.sh on a fresh folder $tmp/NAME
   local r=$tmp/$1
   mkdir -p "$r"
   : > "$tmp/$1.log"
-  MAGEVO_RESULTS="$r" MAGEVO_BIN="$fake" FAKE_LOG="$tmp/$1.log" scripts/study.sh "$2" "$3" > /dev/null
+  MAGEVO_RESULTS="$r" MAGEVO_BIN="$fake" FAKE_LOG="$tmp/$1.log" scripts/study.sh "$2" "$3" > "$tmp/$1.out"
 }
 expect_log() { # expect_log NAME EXPECTED: the calls, one per line, in order
   [ "$(cat "$tmp/$1.log")" = "$2" ] || fail "study $1 called:"$'\n'"$(cat "$tmp/$1.log")"$'\n'"expected:"$'\n'"$2"
@@ -92,4 +92,31 @@ study c 600 cmaes-direction/seed1
 grep -q "^optimize .*--out R/cmaes-direction/seed1 -q --max-wall [0-9]*$" "$tmp/c.log" ||
   fail "study c called: $(cat "$tmp/c.log")"
 [ "$(wc -l < "$tmp/c.log")" = 1 ] || fail "study c verified with little time left: $(cat "$tmp/c.log")"
+
+# Two jobs at once, three cores each: every run exactly once, with --workers 3, and each study
+# verified once, after all five of its seeds.
+MAGEVO_JOBS=2 MAGEVO_WORKERS=3 FAKE_SLEEP=0.2 study d 0 thesis/
+outs=$(grep '^optimize' "$tmp/d.log" | grep -o -- '--out [^ ]*' | sort)
+[ "$(wc -l <<< "$outs")" = 15 ] && [ "$(uniq -d <<< "$outs")" = "" ] ||
+  fail "two jobs ran:"$'\n'"$(cat "$tmp/d.log")"
+[ "$(grep -c -- '--workers 3' "$tmp/d.log")" = 18 ] || fail "not every call had --workers 3: $(cat "$tmp/d.log")"
+for st in cmaes-thesis ga-thesis cmaes-restart-thesis; do
+  v=$(grep -n "^verify $(seeds $st) --dim 3 --top 1 --workers 3$" "$tmp/d.log" | cut -d: -f1)
+  [ "$(wc -w <<< "$v")" = 1 ] || fail "$st verified ${v:-never}: $(cat "$tmp/d.log")"
+  last=$(grep -n -- "--out R/$st/seed" "$tmp/d.log" | tail -n 1 | cut -d: -f1)
+  [ "$v" -gt "$last" ] || fail "$st verified before its last seed: $(cat "$tmp/d.log")"
+done
+
+# A run whose lock another process (another machine, say) holds is left to it; so is its study's
+# check, which needs that run finished.
+mkdir -p "$tmp/e/cmaes-thesis"
+flock "$tmp/e/cmaes-thesis/seed1.lock" sleep 60 &
+holder=$!
+sleep 0.2
+study e 0 cmaes-thesis/
+kill "$holder"
+expect_log e "$(for s in 2 3 4 5; do started cmaes-thesis/seed$s "--preset thesis --seed $s"; done)"
+grep -q "^skip   $tmp/e/cmaes-thesis/seed1: another job holds it$" "$tmp/e.out" ||
+  fail "study e did not say it skipped seed 1: $(cat "$tmp/e.out")"
+
 echo "test-study: ok"
