@@ -34,12 +34,14 @@ results=${MAGEVO_RESULTS:-results}
 $list_only || [ -x "$bin" ] || cargo build --release -p magevo
 jobs=${MAGEVO_JOBS:-1}
 [[ "$jobs" =~ ^[1-9][0-9]*$ ]] || { echo "study.sh: MAGEVO_JOBS=$jobs is not a whole number >= 1" >&2; exit 2; }
+[[ "$max_wall" =~ ^[0-9]+$ ]] || { echo "study.sh: MAX_WALL_S=$max_wall is not a whole number of seconds" >&2; exit 2; }
+# Cores per run: MAGEVO_WORKERS as given (0: all), else all with one job, else the cores over N.
 workers=()
-if [ -n "${MAGEVO_WORKERS:-}" ] || [ "$jobs" -gt 1 ]; then
-  w=${MAGEVO_WORKERS:-$(( $(nproc) / jobs ))}
-  [[ "$w" =~ ^[0-9]+$ ]] || { echo "study.sh: MAGEVO_WORKERS=$w is not a whole number" >&2; exit 2; }
-  [ "$w" -ge 1 ] || w=1
-  workers=(--workers "$w")
+if [ -n "${MAGEVO_WORKERS:-}" ]; then
+  [[ "$MAGEVO_WORKERS" =~ ^[0-9]+$ ]] || { echo "study.sh: MAGEVO_WORKERS=$MAGEVO_WORKERS is not a whole number" >&2; exit 2; }
+  workers=(--workers "$MAGEVO_WORKERS")
+elif [ "$jobs" -gt 1 ]; then
+  workers=(--workers "$(( $(nproc) / jobs > 1 ? $(nproc) / jobs : 1 ))")
 fi
 start=$(date +%s)
 time_left() { echo $(( max_wall - ($(date +%s) - start) )); }

@@ -119,4 +119,20 @@ expect_log e "$(for s in 2 3 4 5; do started cmaes-thesis/seed$s "--preset thesi
 grep -q "^skip   $tmp/e/cmaes-thesis/seed1: another job holds it$" "$tmp/e.out" ||
   fail "study e did not say it skipped seed 1: $(cat "$tmp/e.out")"
 
+# Bad settings are refused with what is wrong, before anything runs.
+refused() { # refused MESSAGE ENV... -- ARGS...
+  local msg=$1 envs=() out
+  shift
+  while [ "$1" != -- ]; do envs+=("$1"); shift; done
+  shift
+  if out=$(env "${envs[@]}" MAGEVO_RESULTS="$tmp/f" MAGEVO_BIN="$fake" FAKE_LOG="$tmp/f.log" scripts/study.sh "$@" 2>&1); then
+    fail "study.sh $* with ${envs[*]} was accepted"
+  fi
+  grep -qF "$msg" <<< "$out" || fail "study.sh $* with ${envs[*]} said: $out"
+}
+refused "MAX_WALL_S=2h is not a whole number of seconds" -- 2h
+refused "MAGEVO_JOBS=0 is not a whole number >= 1" MAGEVO_JOBS=0 -- 10
+refused "MAGEVO_WORKERS=all is not a whole number" MAGEVO_WORKERS=all -- 10
+[ ! -e "$tmp/f.log" ] || fail "a refused study ran: $(cat "$tmp/f.log")"
+
 echo "test-study: ok"
