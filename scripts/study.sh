@@ -124,10 +124,11 @@ if $list_only; then
   exit 0
 fi
 # with_lock WAIT_S NAME COMMAND...: run COMMAND holding the lock NAME.lock, waiting up to WAIT_S
-# for it; if another job or machine holds it longer, skip COMMAND (status 0 either way). The lock
-# goes with the file descriptor, so a job killed in any way, even by kill -9, leaves none behind.
+# for it (status 0, whatever COMMAND's); if another job or machine holds it longer, skip COMMAND
+# (status 3). The lock goes with the file descriptor, so a job killed in any way, even by
+# kill -9, leaves none behind.
 with_lock() {
-  local wait_s=$1 name=$2 fd
+  local wait_s=$1 name=$2 fd took=0
   shift 2
   mkdir -p "$(dirname "$name")"
   exec {fd}> "$name.lock"
@@ -135,8 +136,10 @@ with_lock() {
     "$@" || true
   else
     echo "skip   $name: another job holds it"
+    took=3
   fi
   exec {fd}>&-
+  return $took
 }
 finished() { grep -q '"status": "finished"' "$1/run.json" 2>/dev/null; }
 # held NAME: another job or machine holds NAME.lock now.
@@ -193,22 +196,32 @@ run_one() {
   fi
 }
 # One job: down the list, each run not finished and not held by another job, then its study's
-# steps if it was the study's last seed.
+# steps if it was the study's last seed. Passes repeat until one takes no run, so a run held
+# elsewhere in one pass (by a machine that has crashed since, say) is taken in a later one; each
+# run is taken at most once per job, so a run that keeps failing is not retried forever.
 work() {
-  local entry dir args label study
-  for entry in "${runs[@]}"; do
-    # entry = "dir|arguments" or "dir|arguments|label" (a label where the default one, built
-    # from algorithm, restart rule, preset and encoding, would not tell the study apart)
-    IFS='|' read -r dir args label <<< "$entry"
-    study=${dir%/*}
-    dir="$results/$dir"
-    [[ -n "$filter" && "$dir" != *"$filter"* ]] && continue
-    if [ "$max_wall" != 0 ] && [ "$(time_left)" -le 0 ]; then echo "wall limit reached"; return 0; fi
-    finished "$dir" || with_lock 0 "$dir" run_one "$dir" "$args" "$label"
-    # This run may complete its study: check that study now rather than after the whole list
-    # (waiting a little for the lock: another job's check that finds nothing to do is quick).
-    with_lock 10 "$results/$study/verify" verify_study "$study" all
-    if [ "$study" = cmaes-no-height ]; then with_lock 10 "$nh/long-0.6s" long_no_height; fi
+  local entry dir args label study taken=" " took
+  while :; do
+    took=false
+    for entry in "${runs[@]}"; do
+      # entry = "dir|arguments" or "dir|arguments|label" (a label where the default one, built
+      # from algorithm, restart rule, preset and encoding, would not tell the study apart)
+      IFS='|' read -r dir args label <<< "$entry"
+      study=${dir%/*}
+      dir="$results/$dir"
+      [[ -n "$filter" && "$dir" != *"$filter"* ]] && continue
+      if [ "$max_wall" != 0 ] && [ "$(time_left)" -le 0 ]; then echo "wall limit reached"; return 0; fi
+      finished "$dir" && continue
+      [[ "$taken" == *" $dir "* ]] && continue
+      with_lock 0 "$dir" run_one "$dir" "$args" "$label" || continue
+      taken+="$dir "
+      took=true
+      # This run may complete its study: check that study now rather than after the whole list
+      # (waiting a little for the lock: another job's check that finds nothing to do is quick).
+      with_lock 10 "$results/$study/verify" verify_study "$study" all || true
+      if [ "$study" = cmaes-no-height ]; then with_lock 10 "$nh/long-0.6s" long_no_height || true; fi
+    done
+    $took || return 0
   done
 }
 if [ "$jobs" = 1 ]; then
@@ -222,8 +235,8 @@ else
   wait
 fi
 # The runs are done: the steps above for whatever is still left (a study only partly run).
-with_lock 10 "$nh/long-0.6s" long_no_height
+with_lock 10 "$nh/long-0.6s" long_no_height || true
 for study in $(for entry in "${runs[@]}"; do d=${entry%%|*}; echo "${d%/*}"; done | uniq); do
   [[ -n "$filter" && "$results/$study/" != *"$filter"* ]] && continue
-  with_lock 10 "$results/$study/verify" verify_study "$study" finished
+  with_lock 10 "$results/$study/verify" verify_study "$study" finished || true
 done

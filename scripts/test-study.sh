@@ -4,7 +4,8 @@
 # The study itself with a stand-in `magevo` that logs its calls and writes what each would: runs
 # resumed or started, finished ones skipped, each study verified in 3D as soon as its last seed
 # finishes, the no-height seed's 0.6 s re-simulation, the steps after a run held back when less
-# than half an hour of the wall limit is left, several jobs at once, and a run another holds.
+# than half an hour of the wall limit is left, several jobs at once, a run another holds, and one
+# let go by its holder while the study runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tmp=$(mktemp -d)
@@ -118,6 +119,15 @@ kill "$holder"
 expect_log e "$(for s in 2 3 4 5; do started cmaes-thesis/seed$s "--preset thesis --seed $s"; done)"
 grep -q "^skip   $tmp/e/cmaes-thesis/seed1: another job holds it$" "$tmp/e.out" ||
   fail "study e did not say it skipped seed 1: $(cat "$tmp/e.out")"
+
+# A run held elsewhere while this job passes it, then let go (its holder crashed, say), is taken
+# in the job's next pass; then its study is complete and checked.
+mkdir -p "$tmp/g/cmaes-thesis"
+flock "$tmp/g/cmaes-thesis/seed1.lock" sleep 0.5 &
+sleep 0.2
+FAKE_SLEEP=0.3 study g 0 cmaes-thesis/
+expect_log g "$(for s in 2 3 4 5 1; do started cmaes-thesis/seed$s "--preset thesis --seed $s"; done)
+verify $(seeds cmaes-thesis) --dim 3 --top 1"
 
 # Bad settings are refused with what is wrong, before anything runs.
 refused() { # refused MESSAGE ENV... -- ARGS...
