@@ -4,8 +4,9 @@
 # Usage: scripts/study.sh [MAX_WALL_S] [FILTER]
 #        scripts/study.sh --list   (the run directories in study order, one per line; nothing runs)
 #        scripts/study.sh --status (each run's state: finished, stopped at generation N, or not
-#                                   started, with its best so far and whether it is verified in 3D;
-#                                   then the time left at each study's measured rate)
+#                                   started, with its best so far, whether it is verified in 3D
+#                                   and whether a job runs it now; then the time left at each
+#                                   study's measured rate)
 #   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/
@@ -43,6 +44,9 @@ if [ -n "${MAGEVO_WORKERS:-}" ]; then
 elif [ "$jobs" -gt 1 ]; then
   workers=(--workers "$(( $(nproc) / jobs > 1 ? $(nproc) / jobs : 1 ))")
 fi
+finished() { grep -q '"status": "finished"' "$1/run.json" 2>/dev/null; }
+# held NAME: another job or machine holds NAME.lock now.
+held() { [ -e "$1.lock" ] && ! flock -n "$1.lock" true; }
 start=$(date +%s)
 time_left() { echo $(( max_wall - ($(date +%s) - start) )); }
 # The steps after the runs cannot be cut short: start them only with half an hour left.
@@ -93,9 +97,11 @@ if $status_only; then
     state="${status:-unknown} after $((gen + 1)) generations"
     [ "$status" = finished ] && n_finished=$((n_finished + 1))
     [ -n "$best" ] && best=$(printf '%.4f mm' "$best")
-    verified=""
-    [ -f "$dir/verify/verify.json" ] && verified=", verified in 3D"
-    printf '%-42s %s, best so far %s%s\n' "$dir" "$state" "${best:-none}" "$verified"
+    notes=""
+    [ -f "$dir/verify/verify.json" ] && notes=", verified in 3D"
+    # A study.sh job (here or on another machine sharing the folder) holds it now.
+    held "$dir" && notes+=", running now"
+    printf '%-42s %s, best so far %s%s\n' "$dir" "$state" "${best:-none}" "$notes"
     progress+="$study $((gen + 1)) ${wall:-0} ${budget:--} $([ "$status" = finished ] && echo 1 || echo 0)"$'\n'
   done
   echo "$n_finished of ${#runs[@]} runs finished, $((n_started - n_finished)) started and not finished"
@@ -141,9 +147,6 @@ with_lock() {
   exec {fd}>&-
   return $took
 }
-finished() { grep -q '"status": "finished"' "$1/run.json" 2>/dev/null; }
-# held NAME: another job or machine holds NAME.lock now.
-held() { [ -e "$1.lock" ] && ! flock -n "$1.lock" true; }
 # Thesis Fig. 3.2-3.3: does the best design found without the height rule walk, or only flip?
 # Its best and the human design simulated for 0.6 s (three times the fitness window), animated.
 nh=$results/cmaes-no-height/seed1

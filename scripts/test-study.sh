@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Tests `scripts/study.sh` on made-up results folders. `--status` and `--list`: a finished and
-# verified run, an interrupted one, one killed before its first generation, the rest not started.
+# verified run, an interrupted one that a job runs now, one killed before its first generation, the rest not started.
 # The study itself with a stand-in `magevo` that logs its calls and writes what each would: runs
 # resumed or started, finished ones skipped, each study verified in 3D as soon as its last seed
 # finishes, the no-height seed's 0.6 s re-simulation, the steps after a run held back when less
@@ -23,10 +23,15 @@ run cmaes-thesis/seed2 interrupted "66,804,1.9,2.0218,1.0,0.5,0,0,1999.5"
 run ga-thesis/seed1 running
 
 fail() { echo "test-study: $*" >&2; exit 1; }
+# A job runs cmaes-thesis/seed2 now (holds its lock).
+flock "$tmp/cmaes-thesis/seed2.lock" sleep 30 &
+holder=$!
+sleep 0.2
 status=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --status | sed 's/  */ /g')
+kill "$holder"
 expect() { grep -qxF "$1" <<< "$status" || fail "no line \"$1\" in:"$'\n'"$status"; }
 expect "$tmp/cmaes-thesis/seed1 finished after 100 generations, best so far 2.5000 mm, verified in 3D"
-expect "$tmp/cmaes-thesis/seed2 interrupted after 67 generations, best so far 2.0218 mm"
+expect "$tmp/cmaes-thesis/seed2 interrupted after 67 generations, best so far 2.0218 mm, running now"
 expect "$tmp/ga-thesis/seed1 running after 0 generations, best so far none"
 expect "$tmp/cmaes-thesis/seed3 not started"
 expect "1 of 46 runs finished, 2 started and not finished"
