@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Tests `scripts/study.sh` on made-up results folders. `--status` and `--list`: a finished and
-# verified run, an interrupted one that a job runs now, one killed before its first generation, the rest not started.
+# verified run, an interrupted one that a job runs now, one killed before its first generation,
+# the rest not started.
 # The study itself with a stand-in `magevo` that logs its calls and writes what each would: runs
 # resumed or started, finished ones skipped, each study verified in 3D as soon as its last seed
 # finishes, the no-height seed's 0.6 s re-simulation, the steps after a run held back when less
