@@ -92,7 +92,10 @@ pub fn apply_set(table: &mut Table, assignment: &str) -> Result<(), ScenarioErro
             }
         };
     }
-    if is_tag(parent, last) && cur.get(last) != Some(&value) {
+    // Setting a variant's tag (`field.program`, `encoding.encoding`) starts its table afresh. A
+    // top-level key is never a tag: `encoding={ ... }` names a whole table, not the tag of the
+    // file, and clearing the top level would drop every key set before it.
+    if parts.len() > 1 && is_tag(parent, last) && cur.get(last) != Some(&value) {
         cur.clear();
     }
     cur.insert(last.to_string(), value);
@@ -122,6 +125,20 @@ mod tests {
         assert_eq!(t["robot"]["origin_mm"].as_array().unwrap().len(), 3);
         assert!(apply_set(&mut t, "novalue").is_err());
         assert!(apply_set(&mut t, "field.program.x=1").is_err());
+    }
+
+    #[test]
+    fn a_whole_table_set_at_the_top_level_keeps_the_other_keys() {
+        // Regression: `--set encoding={ encoding = "direction" }` cleared the whole experiment
+        // (presets, earlier `--set`s) because `encoding` was taken for the tag of the top level.
+        let mut t = parse_table("label = \"a\"\n[cmaes]\nactive = true", "a").unwrap();
+        apply_set(&mut t, "encoding={ encoding = \"direction\" }").unwrap();
+        assert_eq!(t["label"].as_str(), Some("a"));
+        assert_eq!(t["cmaes"]["active"].as_bool(), Some(true));
+        assert_eq!(t["encoding"]["encoding"].as_str(), Some("direction"));
+        apply_set(&mut t, "encoding.encoding=components").unwrap();
+        assert_eq!(t["label"].as_str(), Some("a"));
+        assert_eq!(t["encoding"].as_table().map(|e| e.len()), Some(1));
     }
 
     #[test]
