@@ -11,6 +11,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
+# hold LOCK: a stand-in for a job elsewhere, holding LOCK until LOCK.release appears; returns once
+# the lock is held. let_go LOCK: that job lets go; returns once the lock is free.
+hold() {
+  (exec 9> "$1" && flock 9 && until [ -e "$1.release" ]; do sleep 0.05; done) &
+  until ! flock -n "$1" true; do sleep 0.05; done
+}
+let_go() { touch "$1.release"; until flock -n "$1" true; do sleep 0.05; done; }
 header="generation,evaluations,best_mm,best_so_far_mm,mean_mm,sigma,restart,failures,wall_s"
 run() { # run DIR STATUS [LAST_ROW]
   mkdir -p "$tmp/$1"
@@ -25,11 +32,9 @@ run ga-thesis/seed1 running
 
 fail() { echo "test-study: $*" >&2; exit 1; }
 # A job runs cmaes-thesis/seed2 now (holds its lock).
-flock "$tmp/cmaes-thesis/seed2.lock" sleep 30 &
-holder=$!
-sleep 0.2
+hold "$tmp/cmaes-thesis/seed2.lock"
 status=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --status | sed 's/  */ /g')
-kill "$holder"
+let_go "$tmp/cmaes-thesis/seed2.lock"
 expect() { grep -qxF "$1" <<< "$status" || fail "no line \"$1\" in:"$'\n'"$status"; }
 expect "$tmp/cmaes-thesis/seed1 finished after 100 generations, best so far 2.5000 mm, verified in 3D"
 expect "$tmp/cmaes-thesis/seed2 interrupted after 67 generations, best so far 2.0218 mm, running now"
@@ -55,7 +60,16 @@ cmd=$1; shift
 out=""
 for ((i = 1; i <= $#; i++)); do [ "${!i}" = --out ] && { j=$((i + 1)); out=${!j}; }; done
 case $cmd in
-  optimize) sleep "${FAKE_SLEEP:-0}"; mkdir -p "$out"; echo '{"status": "finished"}' > "$out/run.json" ;;
+  optimize)
+    sleep "${FAKE_SLEEP:-0}"
+    mkdir -p "$out"
+    echo '{"status": "finished"}' > "$out/run.json"
+    # After the run FAKE_AFTER, the job elsewhere that holds FAKE_LET_GO lets go of it.
+    if [ -n "${FAKE_AFTER:-}" ] && [[ "$out" == *"$FAKE_AFTER" ]]; then
+      touch "$FAKE_LET_GO.release"
+      until flock -n "$FAKE_LET_GO" true; do sleep 0.05; done
+    fi
+    ;;
   verify) for a in "$@"; do [ -d "$a" ] && mkdir -p "$a/verify" && echo '{}' > "$a/verify/verify.json"; done ;;
   simulate) mkdir -p "$out"; echo '{}' > "$out/summary.json" ;;
 esac
@@ -117,11 +131,9 @@ done
 # A run whose lock another process (another machine, say) holds is left to it; so is its study's
 # check, which needs that run finished.
 mkdir -p "$tmp/e/cmaes-thesis"
-flock "$tmp/e/cmaes-thesis/seed1.lock" sleep 60 &
-holder=$!
-sleep 0.2
+hold "$tmp/e/cmaes-thesis/seed1.lock"
 study e 0 cmaes-thesis/
-kill "$holder"
+let_go "$tmp/e/cmaes-thesis/seed1.lock"
 expect_log e "$(for s in 2 3 4 5; do started cmaes-thesis/seed$s "--preset thesis --seed $s"; done)"
 grep -q "^skip   $tmp/e/cmaes-thesis/seed1: another job holds it$" "$tmp/e.out" ||
   fail "study e did not say it skipped seed 1: $(cat "$tmp/e.out")"
@@ -129,9 +141,8 @@ grep -q "^skip   $tmp/e/cmaes-thesis/seed1: another job holds it$" "$tmp/e.out" 
 # A run held elsewhere while this job passes it, then let go (its holder crashed, say), is taken
 # in the job's next pass; then its study is complete and checked.
 mkdir -p "$tmp/g/cmaes-thesis"
-flock "$tmp/g/cmaes-thesis/seed1.lock" sleep 0.5 &
-sleep 0.2
-FAKE_SLEEP=0.3 study g 0 cmaes-thesis/
+hold "$tmp/g/cmaes-thesis/seed1.lock"
+FAKE_AFTER=cmaes-thesis/seed5 FAKE_LET_GO="$tmp/g/cmaes-thesis/seed1.lock" study g 0 cmaes-thesis/
 expect_log g "$(for s in 2 3 4 5 1; do started cmaes-thesis/seed$s "--preset thesis --seed $s"; done)
 verify $(seeds cmaes-thesis) --dim 3 --top 1"
 
