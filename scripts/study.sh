@@ -237,9 +237,11 @@ else
   done
   wait
 fi
-# The runs are done: the steps above for whatever is still left (a study only partly run).
-with_lock 10 "$nh/long-0.6s" long_no_height || true
+# The runs are done: the steps above for whatever is still left (a study only partly run; a
+# study not started is left alone, so that no empty folder is made for its lock).
+if finished "$nh"; then with_lock 10 "$nh/long-0.6s" long_no_height || true; fi
 for study in $(for entry in "${runs[@]}"; do d=${entry%%|*}; echo "${d%/*}"; done | uniq); do
   [[ -n "$filter" && "$results/$study/" != *"$filter"* ]] && continue
+  [ -d "$results/$study" ] || continue
   with_lock 10 "$results/$study/verify" verify_study "$study" finished || true
 done

@@ -93,6 +93,9 @@ mkdir -p "$tmp/a/cmaes-thesis/seed5" && echo '{}' > "$tmp/a/cmaes-thesis/seed5/c
 study a 0 thesis/
 seeds() { local s out=""; for s in 1 2 3 4 5; do out+=" R/$1/seed$s"; done; echo "${out# }"; }
 started() { echo "optimize $2 --out R/$1 -q"; }
+# Only the three studies run have folders (no empty ones for the others' locks).
+[ "$(cd "$tmp/a" && ls)" = "$(printf 'cmaes-restart-thesis\ncmaes-thesis\nga-thesis')" ] ||
+  fail "study a made the folders: $(ls "$tmp/a")"
 expect_log a "optimize --out R/cmaes-thesis/seed5 --resume -q
 verify $(seeds cmaes-thesis) --dim 3 --top 1
 $(for s in 2 3 4 5; do started ga-thesis/seed$s "--preset thesis --algorithm ga --seed $s"; done)
