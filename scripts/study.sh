@@ -134,7 +134,7 @@ fi
 # (status 3). The lock goes with the file descriptor, so a job killed in any way, even by
 # kill -9, leaves none behind.
 with_lock() {
-  local wait_s=$1 name=$2 fd took=0
+  local wait_s=$1 name=$2 fd status=0
   shift 2
   mkdir -p "$(dirname "$name")"
   exec {fd}> "$name.lock"
@@ -142,10 +142,10 @@ with_lock() {
     "$@" || true
   else
     echo "skip   $name: another job holds it"
-    took=3
+    status=3
   fi
   exec {fd}>&-
-  return $took
+  return $status
 }
 # Thesis Fig. 3.2-3.3: does the best design found without the height rule walk, or only flip?
 # Its best and the human design simulated for 0.6 s (three times the fitness window), animated.
