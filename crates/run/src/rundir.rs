@@ -21,7 +21,7 @@ use magevo_report::files::{
     atomic_write, write_design, write_field, write_run_info, write_trajectory, DesignFile,
     FieldSeries, GenerationRow, RunInfo, Trajectory,
 };
-use magevo_scenario::{human_design, FieldProgram, Scenario, TrajectoryRow};
+use magevo_scenario::{human_design, Design, FieldProgram, Scenario, TrajectoryRow};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 use std::time::Duration;
@@ -261,10 +261,20 @@ pub fn write_best(
     best: &BestRecord,
     e: &Evaluation,
 ) -> Result<(), RunError> {
-    let decoded = exp
-        .design_space()
-        .and_then(|space| space.decode(&best.x).ok())
-        .unwrap_or_default();
+    // The best was simulated from this vector, so it decodes; if it ever did not, best.toml must
+    // not be written with an empty magnetization as if that were the design.
+    let decoded = match exp.design_space() {
+        Some(space) => space.decode(&best.x).map_err(|reason| {
+            RunError::Other(format!(
+                "{}: the best design (generation {} index {}) cannot be decoded: {reason}",
+                paths.best.display(),
+                best.generation,
+                best.index
+            ))
+        })?,
+        // A test function has no magnetization to record.
+        None => Design::default(),
+    };
     let overrides = decoded.overrides();
     let design = DesignFile {
         fitness_mm: Some(best.fitness),
@@ -287,13 +297,13 @@ pub fn write_best(
     }
     // A searched key may change the field (its frequency, say): record the best's own field so
     // the report can draw it; the run's field.csv is the scenario's before the search.
-    // (The overrides cannot fail here: the best was simulated with them.)
+    // (The overrides were applied when the best was simulated; should they fail now, the error
+    // says so rather than leaving the scenario's field standing in for the best's.)
     if let Some(s) = exp.scenario.as_ref().filter(|_| !overrides.is_empty()) {
-        if let Ok(best_scenario) = s.with_overrides(&overrides, "the best design's searched keys") {
-            std::fs::create_dir_all(paths.best_field.parent().expect("has a parent"))
-                .map_err(RunError::io(&paths.dir))?;
-            write_field(&paths.best_field, &field_series(&best_scenario))?;
-        }
+        let best_scenario = s.with_overrides(&overrides, "the best design's searched keys")?;
+        std::fs::create_dir_all(paths.best_field.parent().expect("has a parent"))
+            .map_err(RunError::io(&paths.dir))?;
+        write_field(&paths.best_field, &field_series(&best_scenario))?;
     }
     Ok(())
 }
