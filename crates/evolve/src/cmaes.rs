@@ -25,7 +25,7 @@
 use crate::bounds::{BoundHandling, Bounds};
 use crate::error::EvolveError;
 use crate::termination::TerminationReason;
-use crate::{fser, sanitize, Ask, GenerationReport, Optimizer, X0};
+use crate::{best_so_far, fser, sanitize, Ask, GenerationReport, Optimizer, X0};
 use nalgebra::{DMatrix, SymmetricEigen};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -739,11 +739,7 @@ impl Optimizer for CmaEs {
         self.termination
     }
     fn best(&self) -> Option<(&[f64], f64)> {
-        if self.best_x.is_empty() {
-            None
-        } else {
-            Some((&self.best_x, self.best_f))
-        }
+        best_so_far(&self.best_x, self.best_f)
     }
     fn generation(&self) -> u64 {
         self.generation

@@ -32,7 +32,7 @@ use crate::bounds::Bounds;
 use crate::cmaes::{argsort, mean_of};
 use crate::error::EvolveError;
 use crate::termination::TerminationReason;
-use crate::{fser, Ask, GenerationReport, Optimizer, X0};
+use crate::{best_so_far, fser, Ask, GenerationReport, Optimizer, X0};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -464,11 +464,7 @@ impl Optimizer for Ga {
         self.termination
     }
     fn best(&self) -> Option<(&[f64], f64)> {
-        if self.best_x.is_empty() {
-            None
-        } else {
-            Some((&self.best_x, self.best_f))
-        }
+        best_so_far(&self.best_x, self.best_f)
     }
     fn generation(&self) -> u64 {
         self.generation

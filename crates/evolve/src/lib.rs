@@ -246,6 +246,12 @@ impl Optimizer for Solver {
     }
 }
 
+/// The best-so-far pair an optimizer reports from its stored vector and value: `None` until a
+/// generation has been told (the vector is empty until then).
+pub(crate) fn best_so_far(x: &[f64], f: f64) -> Option<(&[f64], f64)> {
+    (!x.is_empty()).then_some((x, f))
+}
+
 /// Non-finite fitness is treated as the worst value, `+inf`.
 pub(crate) fn sanitize(f: f64) -> f64 {
     if f.is_finite() {

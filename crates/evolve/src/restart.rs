@@ -25,7 +25,7 @@ use crate::cmaes::{CmaEs, CmaEsOptions};
 use crate::error::EvolveError;
 use crate::ga::Ga;
 use crate::termination::TerminationReason;
-use crate::{fser, Ask, GenerationReport, Optimizer, SolverConfig, X0};
+use crate::{best_so_far, fser, Ask, GenerationReport, Optimizer, SolverConfig, X0};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -420,11 +420,7 @@ impl Optimizer for Restarting {
         self.termination
     }
     fn best(&self) -> Option<(&[f64], f64)> {
-        if self.best_x.is_empty() {
-            None
-        } else {
-            Some((&self.best_x, self.best_f))
-        }
+        best_so_far(&self.best_x, self.best_f)
     }
     fn generation(&self) -> u64 {
         self.generation_offset + self.inner.get().generation()
