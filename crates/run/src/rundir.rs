@@ -276,6 +276,15 @@ pub fn write_best(
         None => Design::default(),
     };
     let overrides = decoded.overrides();
+    // A searched key may change the field (its frequency, say): the best's own field is recorded
+    // so the report can draw it; the run's field.csv is the scenario's before the search. It is
+    // built before anything is written, so a failure leaves the previous best's files whole.
+    let best_scenario = exp
+        .scenario
+        .as_ref()
+        .filter(|_| !overrides.is_empty())
+        .map(|s| s.with_overrides(&overrides, "the best design's searched keys"))
+        .transpose()?;
     let design = DesignFile {
         fitness_mm: Some(best.fitness),
         encoding: exp.config.encoding.name().into(),
@@ -295,12 +304,7 @@ pub fn write_best(
             .map_err(RunError::io(&paths.dir))?;
         write_trajectory(&paths.best_gait, &to_trajectory(s.config.dim, t))?;
     }
-    // A searched key may change the field (its frequency, say): record the best's own field so
-    // the report can draw it; the run's field.csv is the scenario's before the search.
-    // (The overrides were applied when the best was simulated; should they fail now, the error
-    // says so rather than leaving the scenario's field standing in for the best's.)
-    if let Some(s) = exp.scenario.as_ref().filter(|_| !overrides.is_empty()) {
-        let best_scenario = s.with_overrides(&overrides, "the best design's searched keys")?;
+    if let Some(best_scenario) = best_scenario {
         std::fs::create_dir_all(paths.best_field.parent().expect("has a parent"))
             .map_err(RunError::io(&paths.dir))?;
         write_field(&paths.best_field, &field_series(&best_scenario))?;
