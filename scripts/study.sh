@@ -18,7 +18,8 @@
 # never run the same thing twice.
 # As soon as every seed of a study is finished, the best design of each is verified in 3D (one
 # `magevo verify` per study, so the human design is simulated once per study) unless it already has
-# verify/, and the no-height-rule seed's best is simulated for 0.6 s; at the end, every finished
+# verify/, and the no-height-rule seed's best is simulated for 0.6 s; a study finished by an earlier
+# call and not yet verified is verified before this call's first run; at the end, every finished
 # run not yet verified is (a study only partly run included). These steps are not cut by
 # MAX_WALL_S, so they only start while at least 30 minutes of it are left.
 set -euo pipefail
@@ -214,7 +215,12 @@ work() {
       dir="$results/$dir"
       [[ -n "$filter" && "$dir" != *"$filter"* ]] && continue
       if [ "$max_wall" != 0 ] && [ "$(time_left)" -le 0 ]; then echo "wall limit reached"; return 0; fi
-      finished "$dir" && continue
+      # A study finished by an earlier call whose 3D check had no room then is checked now, before
+      # any run, rather than at the end of this call, where there may again be no room for it.
+      if finished "$dir"; then
+        with_lock 10 "$results/$study/verify" verify_study "$study" all || true
+        continue
+      fi
       [[ "$taken" == *" $dir "* ]] && continue
       with_lock 0 "$dir" run_one "$dir" "$args" "$label" || continue
       taken+="$dir "

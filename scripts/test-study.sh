@@ -6,7 +6,7 @@
 # resumed or started, finished ones skipped, each study verified in 3D as soon as its last seed
 # finishes, the no-height seed's 0.6 s re-simulation, the steps after a run held back when less
 # than half an hour of the wall limit is left, several jobs at once, a run another holds, and one
-# let go by its holder while the study runs.
+# let go by its holder while the study runs, and a study finished earlier checked before any run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tmp=$(mktemp -d)
@@ -148,6 +148,14 @@ hold "$tmp/g/cmaes-thesis/seed1.lock"
 FAKE_AFTER=cmaes-thesis/seed5 FAKE_LET_GO="$tmp/g/cmaes-thesis/seed1.lock" study g 0 cmaes-thesis/
 expect_log g "$(for s in 2 3 4 5 1; do started cmaes-thesis/seed$s "--preset thesis --seed $s"; done)
 verify $(seeds cmaes-thesis) --dim 3 --top 1"
+
+# A study finished by an earlier call but not yet checked (its check had no room then) is checked
+# before this call's first run, not at its end.
+for s in 1 2 3 4 5; do finished h/cmaes-thesis/seed$s; done
+study h 0 thesis/seed1
+expect_log h "verify $(seeds cmaes-thesis) --dim 3 --top 1
+$(started ga-thesis/seed1 "--preset thesis --algorithm ga --seed 1")
+$(started cmaes-restart-thesis/seed1 "--preset thesis --seed 1 --set restart.strategy=target --set restart.target=0.5 --set restart.by_generation=20")"
 
 # Bad settings are refused with what is wrong, before anything runs.
 refused() { # refused MESSAGE ENV... -- ARGS...
