@@ -45,7 +45,8 @@ pub struct GroupSummary {
     pub human_mm: Option<f64>,
     /// 100 × best / human.
     pub best_over_human_pct: Option<f64>,
-    /// Seeds whose best beats the human design (as the thesis counts "4 of 5 seeds").
+    /// Seeds whose best so far beats the human design (as the thesis counts "4 of 5 seeds"); an
+    /// unfinished seed counts once it has.
     pub seeds_beating_human: usize,
     /// Lowest over seeds of best-so-far at each seed's last generation (mm).
     pub worst_last_best_mm: Option<f64>,
@@ -258,6 +259,17 @@ fn seed_count(sum: &GroupSummary) -> String {
     }
 }
 
+/// Seeds beating the human design, "3 of 5"; "1 of 5 so far" while a seed is unfinished, as an
+/// unfinished seed that has not beaten it yet may still do so (one that has cannot fall back).
+fn beating_count(sum: &GroupSummary) -> String {
+    let so_far = if sum.finished == sum.seeds.len() {
+        ""
+    } else {
+        " so far"
+    };
+    format!("{} of {}{so_far}", sum.seeds_beating_human, sum.seeds.len())
+}
+
 /// The report's numbers as Markdown (`summary.md`): one row per group, then one per run, for a
 /// README or a results page to include as they are.
 fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)]) -> String {
@@ -269,7 +281,7 @@ fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)
     for sum in summaries {
         let _ = writeln!(
             m,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} of {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             sum.label,
             seed_count(sum),
             mm(sum.best_mm),
@@ -279,8 +291,7 @@ fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)
             mm(sum.human_mm),
             sum.best_over_human_pct
                 .map_or("–".into(), |p| format!("{p:.1}%")),
-            sum.seeds_beating_human,
-            sum.seeds.len(),
+            beating_count(sum),
             sum.evaluations,
             sum.failures,
             duration(sum.wall_s),
@@ -666,7 +677,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
         let seeds: Vec<String> = sum.seeds.iter().map(|s| s.to_string()).collect();
         let _ = writeln!(
             h,
-            "<tr><td>{} ({})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} of {}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n</table>",
+            "<tr><td>{} ({})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n</table>",
             seed_count(sum),
             esc(&seeds.join(", ")),
             mm(sum.best_mm),
@@ -677,8 +688,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
             sum.best_over_human_pct
                 .map(|p| format!("{p:.1}%"))
                 .unwrap_or_else(|| "–".into()),
-            sum.seeds_beating_human,
-            sum.seeds.len(),
+            beating_count(sum),
             sum.evaluations,
             sum.failures,
             duration(sum.wall_s),

@@ -161,7 +161,8 @@ fn report_from_two_groups() {
         "| CMA-ES (thesis) | 2 (1 finished) | {:.3} | 1 |",
         g.best_mm.unwrap()
     )));
-    assert!(md.contains("| 2 of 2 |"), "{md}");
+    // cma2 is unfinished, so the count is one so far.
+    assert!(md.contains("| 2 of 2 so far |"), "{md}");
     // The verification row: a null (non-finite) fitness is shown as a dash, not as garbage.
     assert!(
         md.contains("| CMA-ES (thesis) | dim=3 | 4.500 | 3.000 | 2.630 | – | – |"),
@@ -173,7 +174,9 @@ fn report_from_two_groups() {
     assert!((pct - 100.0 * g.best_mm.unwrap() / 2.63).abs() < 1e-9);
     let html = std::fs::read_to_string(&s.html).unwrap();
     assert!(html.contains("<table class=\"summary\">"));
-    assert!(html.contains("<th>seeds beating human</th>") && html.contains("<td>2 of 2</td>"));
+    assert!(
+        html.contains("<th>seeds beating human</th>") && html.contains("<td>2 of 2 so far</td>")
+    );
     assert!(html.contains("CMA-ES (thesis)") && html.contains("GA &lt;baseline&gt;"));
     assert!(html.contains(&format!("{:.3}", g.best_mm.unwrap())));
     assert!(html.contains("2.630"));
@@ -191,6 +194,12 @@ fn report_from_two_groups() {
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("at field.frequency_hz = 18.25 |"), "{md}");
     assert!(md.contains("| GA (thesis) | 1 |"), "{md}");
+    // A group with every seed finished has its final count.
+    let ga = md
+        .lines()
+        .find(|l| l.starts_with("| GA (thesis) | 1 |"))
+        .unwrap();
+    assert!(ga.contains(" of 1 |") && !ga.contains("so far"), "{ga}");
     for f in &s.figures {
         assert!(f.png.starts_with(&out) && f.png.exists() && f.svg.exists());
     }
