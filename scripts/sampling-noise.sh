@@ -2,8 +2,10 @@
 # A design's distance over particle-sampling seeds (random sampling) and over sub-cell placements
 # of the robot relative to the grid (lattice sampling, which has no seed of its own): how much of a
 # fitness is the design and how much the sampling. Both field programs unless FIELDS says otherwise.
-# Usage: [FIELDS="thesis"] scripts/sampling-noise.sh DIM [SEEDS] [OUT] [DESIGN]
+# Usage: [FIELDS="thesis"] [PRESET=thesis-code] scripts/sampling-noise.sh DIM [SEEDS] [OUT] [DESIGN]
 #   DESIGN  anything `magevo simulate --design` takes (default: human, the human design)
+#   PRESET  the scenario preset laid under the overrides (default: thesis); a design evolved under
+#           `thesis-code` is scored there with that preset's height rule
 # Writes OUT/<field>-<sampling>-<k>/summary.json and OUT/summary.csv.
 set -euo pipefail
 dim=${1:-2}
@@ -12,6 +14,7 @@ out=${3:-results/human-${dim}d}
 design=${4:-human}
 fields=${FIELDS:-thesis-code thesis}
 bin=${MAGEVO_BIN:-target/release/magevo}
+preset=${PRESET:-thesis}
 mkdir -p "$out"
 echo "field,sampling,k,particles,distance_mm,fitness_mm,termination_reason,wall_s" > "$out/summary.csv.tmp"
 for field in $fields; do
@@ -25,7 +28,7 @@ for field in $fields; do
         extra=(--set sampling.kind=lattice --set "robot.origin_mm=[3.0027, $y, 1.7409]")
       fi
       d="$out/$field-$sampling-$k"
-      "$bin" simulate --dim "$dim" --design "$design" --set "field.program=$field" "${extra[@]}" --out "$d" -q > /dev/null
+      "$bin" simulate --preset "$preset" --dim "$dim" --design "$design" --set "field.program=$field" "${extra[@]}" --out "$d" -q > /dev/null
       python3 - "$d/summary.json" "$field" "$sampling" "$k" >> "$out/summary.csv.tmp" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
