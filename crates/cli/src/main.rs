@@ -291,6 +291,20 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         o.particle_steps_per_s / 1e6
     );
     println!("height rule: {}", o.height_rule);
+    if let Some(s) = &report.samplings {
+        let each: Vec<String> = s
+            .fitness_mm
+            .iter()
+            .zip(&s.reasons)
+            .map(|(f, r)| format!("{f:.4} ({r})"))
+            .collect();
+        println!(
+            "over {} particle samplings: fitness {:.4} mm (each: {})",
+            each.len(),
+            s.fitness_over_samplings_mm,
+            each.join(", ")
+        );
+    }
     for n in &report.notes {
         eprintln!("note: {n}");
     }

@@ -94,6 +94,43 @@ fn default_walker_2d() {
 }
 
 #[test]
+fn several_samplings_are_each_scored_and_averaged() {
+    let d = tmp();
+    let out = d.path().join("sim");
+    let sets = ["--preset", "thesis-code", "--set", "fitness.samplings=3"];
+    let mut args = sim2d("0.003", &sets);
+    args.extend(["-q", "--out", s(&out)]);
+    let o = run_ok(d.path(), &args);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("over 3 particle samplings"), "{stdout}");
+    let sum = check_summary(&out, 0.003);
+    let each: Vec<f64> = sum["sampling_fitness_mm"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(sum["samplings"], 3);
+    // Sampling 0 is the simulation the files show; the others are different samples.
+    assert_eq!(each[0], sum["fitness_mm"].as_f64().unwrap(), "{sum:#}");
+    assert!(each[0] != each[1] && each[1] != each[2], "{sum:#}");
+    let mean = sum["fitness_over_samplings_mm"].as_f64().unwrap();
+    assert_eq!(mean, each.iter().sum::<f64>() / 3.0, "{sum:#}");
+    assert_eq!(
+        sum["sampling_termination_reasons"][2], "completed",
+        "{sum:#}"
+    );
+    // With one sampling the summary has none of these keys.
+    let one = d.path().join("one");
+    let mut args = sim2d("0.003", &["--preset", "thesis-code"]);
+    args.extend(["-q", "--out", s(&one)]);
+    run_ok(d.path(), &args);
+    let sum1 = read_json(&one.join("summary.json"));
+    assert!(sum1.get("sampling_fitness_mm").is_none(), "{sum1:#}");
+    assert_eq!(sum1["fitness_mm"], sum["fitness_mm"]);
+}
+
+#[test]
 fn default_walker_3d() {
     let d = tmp();
     let out = d.path().join("sim3");

@@ -282,7 +282,13 @@ fn simulate<'py>(
                     &mut |_, _| {},
                     &mut |_, _, _| {},
                 )?;
-                let summary = magevo_run::simulate::summary_json(s, m, &r.outcome, &design_label);
+                let summary = magevo_run::simulate::summary_json(
+                    s,
+                    m,
+                    &r.outcome,
+                    r.samplings.as_ref(),
+                    &design_label,
+                );
                 let files = r.files.iter().map(|p| p.display().to_string()).collect();
                 Ok((summary, r.outcome.trajectory, files, r.notes))
             }
@@ -292,7 +298,9 @@ fn simulate<'py>(
                     cancel: Some(c),
                 };
                 let o = s.simulate(m, limits, &mut NoObserver)?;
-                let summary = magevo_run::simulate::summary_json(s, m, &o, &design_label);
+                let samplings = magevo_run::simulate::score_samplings(s, m, &o, c);
+                let summary =
+                    magevo_run::simulate::summary_json(s, m, &o, samplings.as_ref(), &design_label);
                 Ok((summary, o.trajectory, Vec::new(), Vec::new()))
             }
         }

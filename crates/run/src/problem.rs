@@ -7,7 +7,9 @@
 
 use crate::remote::ProblemDescription;
 use magevo_evolve::{test_functions, Bounds};
-use magevo_scenario::{DesignSpace, NoObserver, RunLimits, Scenario, TrajectoryRow};
+use magevo_scenario::{
+    DesignSpace, NoObserver, Outcome, RunLimits, Scenario, Termination, TrajectoryRow,
+};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
@@ -43,6 +45,22 @@ impl Evaluation {
             error: Some(error),
             wall_s: 0.0,
             trajectory: None,
+        }
+    }
+
+    /// The evaluation of a simulation that ran (to its end or to a rule, a blow-up, a limit).
+    pub fn from_outcome(o: Outcome, wall_s: f64) -> Self {
+        Self {
+            fitness: o.fitness_mm,
+            distance_mm: o.distance_mm,
+            reason: o.termination.name().to_string(),
+            terminated_early: o.terminated_early,
+            error: match &o.termination {
+                Termination::SimulationFailed { error, .. } => Some(error.clone()),
+                _ => None,
+            },
+            wall_s,
+            trajectory: Some(o.trajectory),
         }
     }
 
@@ -108,8 +126,85 @@ impl RobotProblem {
     }
 }
 
-/// Simulates one magnetization in `scenario`, a failure recorded in the [`Evaluation`].
+/// Scores one magnetization in `scenario` over its `fitness.samplings` particle samplings, a
+/// failure recorded in the [`Evaluation`]. With one sampling this is the one simulation; with
+/// several, see [`combine_samplings`]. `timeout` bounds them all.
 pub fn simulate_magnetization(
+    scenario: &Scenario,
+    magnetization: &[[f64; 2]],
+    timeout: Duration,
+    cancel: &AtomicBool,
+) -> Evaluation {
+    let samplings = scenario.config.fitness.samplings;
+    if samplings <= 1 {
+        return simulate_one(scenario, magnetization, timeout, cancel);
+    }
+    let start = Instant::now();
+    let mut evals = Vec::with_capacity(samplings as usize);
+    for k in 0..samplings {
+        let left = timeout.saturating_sub(start.elapsed());
+        let mut e = simulate_sampling(scenario, k, magnetization, left, cancel);
+        // A cancelled or timed-out sampling ends the evaluation: the rest could not count.
+        if matches!(e.reason.as_str(), "cancelled" | "timeout") {
+            e.wall_s = start.elapsed().as_secs_f64();
+            return e;
+        }
+        evals.push(e);
+    }
+    combine_samplings(evals, start.elapsed().as_secs_f64())
+}
+
+/// Simulates the `k`-th particle sampling of `scenario` ([`Scenario::sampling_variant`]); an
+/// error names the sampling.
+pub fn simulate_sampling(
+    scenario: &Scenario,
+    k: u32,
+    magnetization: &[[f64; 2]],
+    timeout: Duration,
+    cancel: &AtomicBool,
+) -> Evaluation {
+    let samplings = scenario.config.fitness.samplings;
+    let mut e = match scenario.sampling_variant(k) {
+        Ok(v) => simulate_one(&v, magnetization, timeout, cancel),
+        Err(e) => set_up_failure(scenario, e.to_string(), Instant::now()),
+    };
+    if let Some(err) = e.error.take() {
+        e.error = Some(format!("sampling {k} of {samplings}: {err}"));
+    }
+    e
+}
+
+/// One evaluation from the evaluations of a design's samplings, sampling 0 first: the fitness
+/// and distance are their means; the reason is the worst sampling's (a design that breaks a rule
+/// in one sampling is reported as breaking it); the error is the first failed sampling's; the
+/// trajectory is sampling 0's.
+pub fn combine_samplings(mut evals: Vec<Evaluation>, wall_s: f64) -> Evaluation {
+    if evals.is_empty() {
+        return Evaluation::without_result("error", "no sampling was simulated".into());
+    }
+    let n = evals.len() as f64;
+    let reason = evals
+        .iter()
+        .min_by(|a, b| a.fitness.total_cmp(&b.fitness))
+        .map_or_else(String::new, |w| w.reason.clone());
+    let fitness = evals.iter().map(|e| e.fitness).sum::<f64>() / n;
+    let distance_mm = evals.iter().map(|e| e.distance_mm).sum::<f64>() / n;
+    let terminated_early = evals.iter().any(|e| e.terminated_early);
+    let error = evals.iter().find_map(|e| e.error.clone());
+    let trajectory = evals.swap_remove(0).trajectory;
+    Evaluation {
+        fitness,
+        distance_mm,
+        reason,
+        terminated_early,
+        error,
+        wall_s,
+        trajectory,
+    }
+}
+
+/// One simulation of one magnetization in `scenario`, a failure recorded in the [`Evaluation`].
+fn simulate_one(
     scenario: &Scenario,
     magnetization: &[[f64; 2]],
     timeout: Duration,
@@ -121,18 +216,7 @@ pub fn simulate_magnetization(
         cancel: Some(cancel),
     };
     match scenario.simulate(magnetization, limits, &mut NoObserver) {
-        Ok(o) => Evaluation {
-            fitness: o.fitness_mm,
-            distance_mm: o.distance_mm,
-            reason: o.termination.name().to_string(),
-            terminated_early: o.terminated_early,
-            error: match &o.termination {
-                magevo_scenario::Termination::SimulationFailed { error, .. } => Some(error.clone()),
-                _ => None,
-            },
-            wall_s: start.elapsed().as_secs_f64(),
-            trajectory: Some(o.trajectory),
-        },
+        Ok(o) => Evaluation::from_outcome(o, start.elapsed().as_secs_f64()),
         Err(e) => set_up_failure(scenario, e.to_string(), start),
     }
 }

@@ -1,6 +1,7 @@
 //! The `simulate` job: one robot, and the files people look at.
 
 use crate::error::RunError;
+use crate::problem::{combine_samplings, simulate_sampling, Evaluation};
 use crate::rundir::{field_series, to_trajectory};
 use magevo_mpm::CflReport;
 use magevo_report::anim::{AnimFrame, AnimOptions, AnimWriter};
@@ -9,6 +10,7 @@ use magevo_report::vtk::{PointArray, VtkSeries};
 use magevo_scenario::{Frame, Observer, Outcome, RunLimits, Scenario};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
+use std::time::Duration;
 
 /// What to write besides summary.json and trajectory.csv.
 #[derive(Debug, Clone, Default)]
@@ -31,10 +33,50 @@ pub struct SimulateOptions {
 pub struct SimulateReport {
     /// The run's outcome.
     pub outcome: Outcome,
+    /// The design's scores over the scenario's other particle samplings, when it has several.
+    pub samplings: Option<SamplingScores>,
     /// Every file written.
     pub files: Vec<PathBuf>,
     /// Things the user should know (an output that could not be made, say).
     pub notes: Vec<String>,
+}
+
+/// A design scored over its scenario's `fitness.samplings` particle samplings, as a search scores
+/// it: the simulation with outputs is sampling 0, the others are simulated after it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SamplingScores {
+    /// Each sampling's fitness in mm, sampling 0 first.
+    pub fitness_mm: Vec<f64>,
+    /// Each sampling's termination reason.
+    pub reasons: Vec<String>,
+    /// The fitness over all of them (their mean): what `optimize` records for this design.
+    pub fitness_over_samplings_mm: f64,
+}
+
+/// Scores the design of `outcome` (sampling 0 of `scenario`) over the scenario's other particle
+/// samplings; None when it has one.
+pub fn score_samplings(
+    scenario: &Scenario,
+    magnetization: &[[f64; 2]],
+    outcome: &Outcome,
+    cancel: &AtomicBool,
+) -> Option<SamplingScores> {
+    let samplings = scenario.config.fitness.samplings;
+    if samplings <= 1 {
+        return None;
+    }
+    let mut evals = vec![Evaluation::from_outcome(outcome.clone(), outcome.wall_s)];
+    evals.extend(
+        (1..samplings)
+            .map(|k| simulate_sampling(scenario, k, magnetization, Duration::MAX, cancel)),
+    );
+    let fitness_mm = evals.iter().map(|e| e.fitness).collect();
+    let reasons = evals.iter().map(|e| e.reason.clone()).collect();
+    Some(SamplingScores {
+        fitness_mm,
+        reasons,
+        fitness_over_samplings_mm: combine_samplings(evals, 0.0).fitness,
+    })
 }
 
 struct Outputs<'a> {
@@ -194,26 +236,36 @@ pub fn simulate(
     let p = out.join(magevo_report::files::SCENARIO_RESOLVED_FILE);
     atomic_write(&p, scenario.to_toml().as_bytes()).map_err(RunError::io(&p))?;
     files.push(p);
-    let summary = summary_json(scenario, magnetization, &outcome, &opts.design_label);
+    let samplings = score_samplings(scenario, magnetization, &outcome, cancel);
+    let summary = summary_json(
+        scenario,
+        magnetization,
+        &outcome,
+        samplings.as_ref(),
+        &opts.design_label,
+    );
     let p = out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).expect("summary serializes") + "\n";
     atomic_write(&p, text.as_bytes()).map_err(RunError::io(&p))?;
     files.push(p);
     Ok(SimulateReport {
         outcome,
+        samplings,
         files,
         notes,
     })
 }
 
-/// The summary of a run as JSON (the SPEC §9 keys first).
+/// The summary of a run as JSON (the SPEC §9 keys first; with several particle samplings, each
+/// one's fitness and reason and the fitness over them after them).
 pub fn summary_json(
     scenario: &Scenario,
     magnetization: &[[f64; 2]],
     o: &Outcome,
+    samplings: Option<&SamplingScores>,
     design: &str,
 ) -> serde_json::Value {
-    serde_json::json!({
+    let mut summary = serde_json::json!({
         "fitness_mm": o.fitness_mm,
         "distance_mm": o.distance_mm,
         "terminated_early": o.terminated_early,
@@ -235,7 +287,19 @@ pub fn summary_json(
         "scenario_source": scenario.source,
         "design": design,
         "magnetization": magnetization,
-    })
+    });
+    if let Some(s) = samplings {
+        let extra = serde_json::json!({
+            "samplings": s.fitness_mm.len(),
+            "sampling_fitness_mm": s.fitness_mm,
+            "sampling_termination_reasons": s.reasons,
+            "fitness_over_samplings_mm": s.fitness_over_samplings_mm,
+        });
+        if let (Some(m), serde_json::Value::Object(e)) = (summary.as_object_mut(), extra) {
+            m.extend(e);
+        }
+    }
+    summary
 }
 
 /// The scenario overrides a `--design` argument carries: the `[settings]` of a design file (the

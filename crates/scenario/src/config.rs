@@ -398,6 +398,11 @@ pub struct FitnessConfig {
     /// Penalty P in mm·s; a run stopped at time t scores P/t (sooner is worse). Default −3.
     #[serde(default = "d_penalty")]
     pub penalty_mm_s: f64,
+    /// Particle samplings a design is scored over, its fitness being their mean (see
+    /// `Scenario::sampling_variant`). Default 1. With random sampling one sample lets a search
+    /// tune a design to it; more cost proportionally more.
+    #[serde(default = "d_samplings")]
+    pub samplings: u32,
 }
 
 fn d_backward() -> f64 {
@@ -413,6 +418,9 @@ fn d_check() -> u64 {
 }
 fn d_penalty() -> f64 {
     -3.0
+}
+fn d_samplings() -> u32 {
+    1
 }
 
 impl Default for FitnessConfig {

@@ -33,6 +33,9 @@ pub use simulate::{Frame, NoObserver, Observer, Outcome, RunLimits, Termination,
 use std::path::Path;
 use toml::Table;
 
+/// The most particle samplings `fitness.samplings` allows (each is a whole simulation).
+pub const MAX_SAMPLINGS: u32 = 64;
+
 /// The names of the built-in presets.
 pub const PRESETS: [&str; 2] = ["thesis", "thesis-code"];
 
@@ -176,6 +179,26 @@ impl Scenario {
             value = value.as_table()?.get(p)?;
         }
         value.as_float()
+    }
+
+    /// The `k`-th of the `fitness.samplings` particle samplings a design is scored over (k = 0
+    /// is this scenario itself). Random sampling takes seed `sampling.seed + k`. Lattice sampling
+    /// has no seed: the robot is moved k/samplings of a grid cell along +y instead, so that its
+    /// particles sit elsewhere relative to the grid (which is what a lattice's result depends on).
+    pub fn sampling_variant(&self, k: u32) -> Result<Self, ScenarioError> {
+        let mut s = self.clone();
+        if k == 0 {
+            return Ok(s);
+        }
+        let c = &mut s.config;
+        if c.sampling.kind == "random" {
+            c.sampling.seed = c.sampling.seed.wrapping_add(u64::from(k));
+        } else {
+            c.robot.origin_mm[1] += c.domain.dx_mm * f64::from(k) / f64::from(c.fitness.samplings);
+        }
+        s.source = format!("{} (sampling {k})", self.source);
+        s.validate()?;
+        Ok(s)
     }
 
     /// The resolved configuration as TOML (what `config.resolved.toml` holds).
@@ -397,6 +420,13 @@ impl Scenario {
         }
         if fit.check_every_steps == 0 {
             return bad("fitness.check_every_steps", "0".into(), "at least 1");
+        }
+        if !(1..=MAX_SAMPLINGS).contains(&fit.samplings) {
+            return bad(
+                "fitness.samplings",
+                fit.samplings.to_string(),
+                &format!("1 to {MAX_SAMPLINGS}"),
+            );
         }
         if !(fit.penalty_mm_s.is_finite() && fit.penalty_mm_s <= 0.0) {
             return bad(
