@@ -204,7 +204,7 @@ run_one() {
 # elsewhere in one pass (by a machine that has crashed since, say) is taken in a later one; each
 # run is taken at most once per job, so a run that keeps failing is not retried forever.
 work() {
-  local entry dir args label study taken=" " took
+  local entry dir args label study taken=" " checked=" " took
   while :; do
     took=false
     for entry in "${runs[@]}"; do
@@ -218,7 +218,10 @@ work() {
       # A study finished by an earlier call whose 3D check had no room then is checked now, before
       # any run, rather than at the end of this call, where there may again be no room for it.
       if finished "$dir"; then
-        with_lock 10 "$results/$study/verify" verify_study "$study" all || true
+        if [[ "$checked" != *" $study "* ]]; then
+          with_lock 10 "$results/$study/verify" verify_study "$study" all || true
+          checked+="$study "
+        fi
         continue
       fi
       [[ "$taken" == *" $dir "* ]] && continue
