@@ -45,6 +45,19 @@ def test_simulate_files_match_cli(cli, tmp_path):
     assert r.summary["fitness_mm"] == a["fitness_mm"]
 
 
+def test_simulate_scores_several_samplings_as_the_cli(cli, tmp_path):
+    # With and without an output folder, the summary has each sampling's score and their mean.
+    subprocess.run([cli, "simulate", "--dim", "2", "--duration", "0.01", "--preset", "thesis-code",
+                    "--set", "fitness.samplings=3", "--quiet", "--out", str(tmp_path / "cli")],
+                   check=True, capture_output=True)
+    a = json.loads((tmp_path / "cli/summary.json").read_text())
+    kw = dict(preset="thesis-code", fitness__samplings=3, **SHORT)
+    for r in (magevo.simulate(**kw), magevo.simulate(out=tmp_path / "py", **kw)):
+        assert r.summary["sampling_fitness_mm"] == a["sampling_fitness_mm"]
+        assert r.summary["fitness_over_samplings_mm"] == a["fitness_over_samplings_mm"]
+        assert len(a["sampling_fitness_mm"]) == 3
+
+
 def test_simulate_overrides_and_designs():
     human = magevo.simulate(design="human", **SHORT)
     same = magevo.simulate(design=np.asarray(magevo.human_design()), **SHORT)
