@@ -237,6 +237,51 @@ fn ga_end_to_end() {
 }
 
 #[test]
+fn several_samplings_are_recorded_for_every_evaluation_and_the_check() {
+    let d = tmp();
+    let sets = [
+        "--preset",
+        "thesis-code",
+        "--set",
+        "scenario.fitness.samplings=2",
+    ];
+    let out = tiny_run(d.path(), "two", &sets);
+    for e in read_jsonl(&out.join("evaluations.jsonl")) {
+        let each: Vec<f64> = e["sampling_fitness_mm"]
+            .as_array()
+            .unwrap_or_else(|| panic!("no sampling_fitness_mm: {e}"))
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(each.len(), 2, "{e}");
+        assert_eq!(e["fitness_mm"].as_f64().unwrap(), (each[0] + each[1]) / 2.0);
+    }
+    // The human reference is scored the same way: its two samplings' mean.
+    let human = read_json(&out.join("run.json"))["human_mm"]
+        .as_f64()
+        .unwrap();
+    let sim = d.path().join("human");
+    let mut args = sim2d("0.01", &["--preset", "thesis-code", "--design", "human"]);
+    args.extend(["--set", "fitness.samplings=2", "-q", "--out", s(&sim)]);
+    run_ok(d.path(), &args);
+    let sum = read_json(&sim.join("summary.json"));
+    assert_eq!(sum["fitness_over_samplings_mm"].as_f64().unwrap(), human);
+    // `verify` scores over the run's samplings too, and gives each one.
+    run_ok(
+        d.path(),
+        &["verify", s(&out), "--dim", "2", "--top", "1", "-q"],
+    );
+    let v = read_json(&out.join("verify/verify.json"));
+    assert_eq!(
+        v["designs"][0]["verify_sampling_fitness_mm"]
+            .as_array()
+            .map(Vec::len),
+        Some(2),
+        "{v:#}"
+    );
+}
+
+#[test]
 fn sphere_with_target_reports_evaluations_to_target() {
     let d = tmp();
     let out = d.path().join("sphere");

@@ -328,7 +328,8 @@ struct PyExperiment {
 }
 
 /// An evaluation as a plain tuple that pickles exactly (NaN and infinities included):
-/// (fitness, distance_mm, reason, terminated_early, error, wall_s, segments, trajectory bytes|None).
+/// (fitness, distance_mm, reason, terminated_early, error, wall_s, segments, trajectory bytes|None,
+/// each sampling's fitness).
 fn eval_to_py<'py>(py: Python<'py>, e: &Evaluation) -> PyResult<Bound<'py, PyTuple>> {
     let (segments, traj) = match &e.trajectory {
         Some(t) => {
@@ -346,6 +347,7 @@ fn eval_to_py<'py>(py: Python<'py>, e: &Evaluation) -> PyResult<Bound<'py, PyTup
         e.wall_s,
         segments,
         traj,
+        e.sampling_fitness_mm.clone(),
     )
         .into_pyobject(py)
 }
@@ -359,11 +361,21 @@ type WireTuple = (
     f64,
     usize,
     Option<Vec<u8>>,
+    Vec<f64>,
 );
 
 fn eval_from_py(obj: &Bound<'_, PyAny>) -> PyResult<Evaluation> {
-    let (fitness, distance_mm, reason, terminated_early, error, wall_s, segments, traj): WireTuple =
-        obj.extract()?;
+    let (
+        fitness,
+        distance_mm,
+        reason,
+        terminated_early,
+        error,
+        wall_s,
+        segments,
+        traj,
+        sampling_fitness_mm,
+    ): WireTuple = obj.extract()?;
     Ok(Evaluation {
         fitness,
         distance_mm,
@@ -375,6 +387,7 @@ fn eval_from_py(obj: &Bound<'_, PyAny>) -> PyResult<Evaluation> {
             Some(b) => Some(trajectory_from_bytes(segments, &b)?),
             None => None,
         },
+        sampling_fitness_mm,
     })
 }
 

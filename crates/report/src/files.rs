@@ -457,6 +457,10 @@ pub struct EvaluationRecord {
     /// Set when the evaluation failed (the fitness is then the failure value).
     #[serde(default)]
     pub error: Option<String>,
+    /// Each particle sampling's fitness (mm) when the scenario scores a design over several
+    /// (`fitness.samplings` > 1), sampling 0 first; absent otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sampling_fitness_mm: Vec<f64>,
 }
 
 impl EvaluationRecord {

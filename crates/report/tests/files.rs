@@ -37,6 +37,8 @@ fn eval(i: usize) -> EvaluationRecord {
         } else {
             None
         },
+        // One record scored over two particle samplings; the others have none (and no key).
+        sampling_fitness_mm: if i == 2 { vec![2.0, 7.0] } else { Vec::new() },
     }
 }
 
@@ -117,6 +119,7 @@ fn evaluations_round_trip_and_truncated_tail() {
     let log = read_evaluations(&p).unwrap();
     assert_eq!(log.records, recs);
     assert_eq!(log.truncated_lines, 0);
+    assert!(!recs[0].to_json_line().contains("sampling_fitness_mm"));
     // kill -9 in the middle of a line
     let full = eval(3).to_json_line();
     let mut text = fs::read_to_string(&p).unwrap();

@@ -253,6 +253,7 @@ pub fn optimize(
                 terminated_early: e.terminated_early,
                 wall_s: e.wall_s,
                 error: e.error.clone(),
+                sampling_fitness_mm: e.sampling_fitness_mm.clone(),
             };
             lines.push_str(&rec.to_json_line());
             lines.push('\n');

@@ -31,6 +31,10 @@ pub struct Evaluation {
     pub wall_s: f64,
     /// The segment trajectory (robots only).
     pub trajectory: Option<Vec<TrajectoryRow>>,
+    /// Each particle sampling's fitness when the scenario scores a design over several
+    /// (`fitness.samplings` > 1), sampling 0 first; empty otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sampling_fitness_mm: Vec<f64>,
 }
 
 impl Evaluation {
@@ -45,6 +49,7 @@ impl Evaluation {
             error: Some(error),
             wall_s: 0.0,
             trajectory: None,
+            sampling_fitness_mm: Vec::new(),
         }
     }
 
@@ -61,6 +66,7 @@ impl Evaluation {
             },
             wall_s,
             trajectory: Some(o.trajectory),
+            sampling_fitness_mm: Vec::new(),
         }
     }
 
@@ -175,7 +181,7 @@ pub fn simulate_sampling(
 }
 
 /// One evaluation from the evaluations of a design's samplings, sampling 0 first: the fitness
-/// and distance are their means; the reason is the worst sampling's (a design that breaks a rule
+/// and distance are their means (each sampling's fitness is kept in `sampling_fitness_mm`); the reason is the worst sampling's (a design that breaks a rule
 /// in one sampling is reported as breaking it); the error is the first failed sampling's; the
 /// trajectory is sampling 0's.
 pub fn combine_samplings(mut evals: Vec<Evaluation>, wall_s: f64) -> Evaluation {
@@ -191,6 +197,7 @@ pub fn combine_samplings(mut evals: Vec<Evaluation>, wall_s: f64) -> Evaluation 
     let distance_mm = evals.iter().map(|e| e.distance_mm).sum::<f64>() / n;
     let terminated_early = evals.iter().any(|e| e.terminated_early);
     let error = evals.iter().find_map(|e| e.error.clone());
+    let sampling_fitness_mm = evals.iter().map(|e| e.fitness).collect();
     let trajectory = evals.swap_remove(0).trajectory;
     Evaluation {
         fitness,
@@ -200,6 +207,7 @@ pub fn combine_samplings(mut evals: Vec<Evaluation>, wall_s: f64) -> Evaluation 
         error,
         wall_s,
         trajectory,
+        sampling_fitness_mm,
     }
 }
 
@@ -231,6 +239,7 @@ fn set_up_failure(scenario: &Scenario, error: String, start: Instant) -> Evaluat
         error: Some(error),
         wall_s: start.elapsed().as_secs_f64(),
         trajectory: None,
+        sampling_fitness_mm: Vec::new(),
     }
 }
 
@@ -352,6 +361,7 @@ impl Problem for TestFunctionProblem {
             error: (!v.is_finite()).then(|| "the function value is not finite".to_string()),
             wall_s: start.elapsed().as_secs_f64(),
             trajectory: None,
+            sampling_fitness_mm: Vec::new(),
         }
     }
 }

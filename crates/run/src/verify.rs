@@ -33,6 +33,10 @@ pub struct VerifiedDesign {
     pub verify_distance_mm: f64,
     /// How the verification run ended.
     pub verify_reason: String,
+    /// Each particle sampling's fitness at the verification fidelity, when its scenario scores
+    /// over several (`fitness.samplings` > 1).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub verify_sampling_fitness_mm: Vec<f64>,
     /// Wall time of the verification run, s.
     pub wall_s: f64,
     /// Per segment (y, z).
@@ -260,6 +264,7 @@ fn verified(
         verify_fitness_mm: e.fitness,
         verify_distance_mm: e.distance_mm,
         verify_reason: e.reason.clone(),
+        verify_sampling_fitness_mm: e.sampling_fitness_mm.clone(),
         wall_s: e.wall_s,
         magnetization: design.magnetization.clone(),
         settings: design.settings.iter().cloned().collect(),

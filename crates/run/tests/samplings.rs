@@ -37,6 +37,9 @@ fn random_sampling_scores_the_mean_over_consecutive_seeds() {
     assert_eq!(three.fitness, mean(|e| e.fitness));
     assert_eq!(three.distance_mm, mean(|e| e.distance_mm));
     assert_eq!(three.reason, "completed");
+    let fitness: Vec<f64> = each.iter().map(|e| e.fitness).collect();
+    assert_eq!(three.sampling_fitness_mm, fitness);
+    assert!(each[0].sampling_fitness_mm.is_empty());
     // The trajectory is sampling 0's, the scenario's own seed.
     assert_eq!(three.trajectory, each[0].trajectory);
 }
@@ -78,6 +81,7 @@ fn the_worst_sampling_names_the_reason_and_the_first_failure_the_error() {
         error: None,
         wall_s: 1.0,
         trajectory: Some(Vec::new()),
+        sampling_fitness_mm: Vec::new(),
     };
     let height = Evaluation {
         fitness: -20.0,
@@ -100,6 +104,7 @@ fn the_worst_sampling_names_the_reason_and_the_first_failure_the_error() {
     assert_eq!(c.error.as_deref(), Some("sampling 2 of 3: NaN"));
     assert!(c.failed());
     assert_eq!(c.wall_s, 3.5);
+    assert_eq!(c.sampling_fitness_mm, [4.0, -20.0, -10.0]);
     assert!(combine_samplings(Vec::new(), 0.0).failed());
 }
 
