@@ -326,7 +326,8 @@ def simulate(
 class Evaluation:
     """One design's evaluation, as a run records it. `fitness` is in the problem's own sense (mm
     walked, higher is better, for a robot; f, lower is better, for a test function); failures carry
-    their penalty and `error`."""
+    their penalty and `error`. `sampling_fitness_mm` is each particle sampling's fitness when the
+    scenario scores a design over several (`fitness.samplings` > 1), empty otherwise."""
 
     fitness: float
     distance_mm: float
@@ -336,6 +337,7 @@ class Evaluation:
     wall_s: float
     t_s: Optional[np.ndarray] = None
     segments_mm: Optional[np.ndarray] = None
+    sampling_fitness_mm: list = field(default_factory=list)
 
     @property
     def failed(self) -> bool:
@@ -343,9 +345,9 @@ class Evaluation:
 
     @classmethod
     def from_wire(cls, t) -> "Evaluation":
-        fitness, distance, reason, early, error, wall, segments, traj = t
+        fitness, distance, reason, early, error, wall, segments, traj, samplings = t
         t_s, seg = _trajectory_arrays(segments, traj)
-        return cls(fitness, distance, reason, early, error, wall, t_s, seg)
+        return cls(fitness, distance, reason, early, error, wall, t_s, seg, list(samplings))
 
 
 def evaluate(

@@ -56,6 +56,13 @@ def test_simulate_scores_several_samplings_as_the_cli(cli, tmp_path):
         assert r.summary["sampling_fitness_mm"] == a["sampling_fitness_mm"]
         assert r.summary["fitness_over_samplings_mm"] == a["fitness_over_samplings_mm"]
         assert len(a["sampling_fitness_mm"]) == 3
+    # An evaluation as a run scores it carries each sampling's fitness, as the run's records do.
+    exp = magevo.load_experiment(preset="thesis-code", scenario__duration_s=0.01,
+                                 scenario__fitness__samplings=3)
+    e = magevo.evaluate(exp, "human")
+    assert e.sampling_fitness_mm == a["sampling_fitness_mm"]
+    assert e.fitness == a["fitness_over_samplings_mm"]
+    assert magevo.evaluate(magevo.load_experiment(scenario__duration_s=0.01), "human").sampling_fitness_mm == []
 
 
 def test_simulate_overrides_and_designs():
