@@ -70,12 +70,12 @@ pub fn score_samplings(
         (1..samplings)
             .map(|k| simulate_sampling(scenario, k, magnetization, Duration::MAX, cancel)),
     );
-    let fitness_mm = evals.iter().map(|e| e.fitness).collect();
     let reasons = evals.iter().map(|e| e.reason.clone()).collect();
+    let combined = combine_samplings(evals, 0.0);
     Some(SamplingScores {
-        fitness_mm,
+        fitness_mm: combined.sampling_fitness_mm,
         reasons,
-        fitness_over_samplings_mm: combine_samplings(evals, 0.0).fitness,
+        fitness_over_samplings_mm: combined.fitness,
     })
 }
 
