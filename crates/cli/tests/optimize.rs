@@ -279,6 +279,15 @@ fn several_samplings_are_recorded_for_every_evaluation_and_the_check() {
         Some(2),
         "{v:#}"
     );
+    // verify.csv gives each sampling's fitness too, and their mean is the combined score.
+    let c = read_csv(&out.join("verify").join("verify.csv"));
+    let (first, second) = (
+        c.f64s("verify_sampling0_fitness_mm"),
+        c.f64s("verify_sampling1_fitness_mm"),
+    );
+    for (i, combined) in c.f64s("verify_fitness_mm").into_iter().enumerate() {
+        assert_eq!(combined, (first[i] + second[i]) / 2.0, "row {}", i + 1);
+    }
 }
 
 #[test]

@@ -285,12 +285,22 @@ fn write_verification(
         .iter()
         .flat_map(|r| r.settings.keys().map(String::as_str))
         .collect();
+    // Then one column per particle sampling when the scenario scores over several, so the
+    // spread behind each combined score can be read without verify.json.
+    let samplings = rows
+        .iter()
+        .map(|r| r.verify_sampling_fitness_mm.len())
+        .max()
+        .unwrap_or(0);
     let mut csv = String::from(
         "rank,generation,index,search_fitness_mm,verify_fitness_mm,verify_distance_mm,verify_reason,wall_s",
     );
     for k in &keys {
         csv.push(',');
         csv.push_str(k);
+    }
+    for i in 0..samplings {
+        csv.push_str(&format!(",verify_sampling{i}_fitness_mm"));
     }
     csv.push('\n');
     for r in rows {
@@ -308,6 +318,12 @@ fn write_verification(
         for k in &keys {
             csv.push(',');
             if let Some(v) = r.settings.get(*k) {
+                csv.push_str(&v.to_string());
+            }
+        }
+        for i in 0..samplings {
+            csv.push(',');
+            if let Some(v) = r.verify_sampling_fitness_mm.get(i) {
                 csv.push_str(&v.to_string());
             }
         }
