@@ -6,7 +6,7 @@
 #        scripts/study.sh --status (each run's state: finished, stopped at generation N, or not
 #                                   started, with its best so far, whether it is verified in 3D
 #                                   and whether a job runs it now; then the time left at each
-#                                   study's measured rate)
+#                                   study's measured rate, or its preset's for a study not begun)
 #   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/
@@ -74,15 +74,24 @@ for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set sce
 if $status_only; then
   n_finished=0 n_started=0
   # One line per run for the estimate of the time left: study, generations done, their wall time,
-  # the generation budget (empty when not started) and whether it finished.
+  # the generation budget (empty when not started), whether it finished and its preset.
   progress=""
   for entry in "${runs[@]}"; do
     dir="$results/${entry%%|*}"
     study=${entry%%|*}
     study=${study%/*}
+    args=${entry#*|}
+    args=${args%%|*}
+    # The preset decides a generation's cost (its scenario): from --preset, else the experiment file.
+    if [[ "$args" =~ --preset\ ([a-z-]+) ]]; then
+      preset=${BASH_REMATCH[1]}
+    else
+      preset=$(grep -m 1 -o '^preset = "[a-z-]*"' "${args%% *}" 2>/dev/null | cut -d'"' -f2)
+    fi
+    preset=${preset:-default}
     if [ ! -f "$dir/generations.csv" ]; then
       printf '%-42s not started\n' "$dir"
-      progress+="$study 0 0 - 0"$'\n'
+      progress+="$study 0 0 - 0 $preset"$'\n'
       continue
     fi
     n_started=$((n_started + 1))
@@ -103,25 +112,31 @@ if $status_only; then
     # A study.sh job (here or on another machine sharing the folder) holds it now.
     held "$dir" && notes+=", running now"
     printf '%-42s %s, best so far %s%s\n' "$dir" "$state" "${best:-none}" "$notes"
-    progress+="$study $((gen + 1)) ${wall:-0} ${budget:--} $([ "$status" = finished ] && echo 1 || echo 0)"$'\n'
+    progress+="$study $((gen + 1)) ${wall:-0} ${budget:--} $([ "$status" = finished ] && echo 1 || echo 0) $preset"$'\n'
   done
   echo "$n_finished of ${#runs[@]} runs finished, $((n_started - n_finished)) started and not finished"
   # The time left, from each study's own measured seconds per generation (its runs' wall time over
-  # their generations); a study none of whose runs has done a generation has no rate to go by.
+  # their generations); a study none of whose runs has done a generation goes by its preset's rate
+  # (all that preset's runs together) and budget; a preset with no generation done has no rate.
   awk '
-    { study[NR] = $1; done_[NR] = $2; fin[NR] = $5
-      if ($4 != "-") budget[$1] = $4
-      gens[$1] += $2; wall[$1] += $3 }
+    { study[NR] = $1; done_[NR] = $2; fin[NR] = $5; preset[NR] = $6
+      if ($4 != "-") { budget[$1] = $4; pbudget[$6] = $4 }
+      gens[$1] += $2; wall[$1] += $3; pgens[$6] += $2; pwall[$6] += $3 }
     END {
       for (i = 1; i <= NR; i++) {
-        s = study[i]
+        s = study[i]; p = preset[i]
         if (fin[i]) continue
-        if (gens[s] == 0 || !(s in budget)) { unknown++; continue }
-        left += (budget[s] - done_[i]) * wall[s] / gens[s]; counted++
+        if (gens[s] > 0 && (s in budget)) {
+          left += (budget[s] - done_[i]) * wall[s] / gens[s]; own++
+        } else if (pgens[p] > 0 && (p in pbudget)) {
+          b = (s in budget) ? budget[s] : pbudget[p]
+          left += (b - done_[i]) * pwall[p] / pgens[p]; by_preset++
+        } else unknown++
       }
-      if (counted) printf "time left: %.1f h for %d runs, at their studies\047 measured seconds per generation (3D checks not counted)", left / 3600, counted
-      else printf "time left: no estimate yet"
-      if (unknown) printf "; %d runs of studies with no generation done yet not counted", unknown
+      if (own + by_preset) {
+        printf "time left: %.1f h for %d runs: %d at their studies\047 measured seconds per generation, %d at their presets\047 (3D checks not counted)", left / 3600, own + by_preset, own, by_preset
+      } else printf "time left: no estimate yet"
+      if (unknown) printf "; %d runs of presets with no generation done yet not counted", unknown
       print ""
     }' <<< "${progress%$'\n'}"
   exit 0

@@ -41,8 +41,10 @@ expect "$tmp/cmaes-thesis/seed2 interrupted after 67 generations, best so far 2.
 expect "$tmp/ga-thesis/seed1 running after 0 generations, best so far none"
 expect "$tmp/cmaes-thesis/seed3 not started"
 expect "1 of 46 runs finished, 2 started and not finished"
-# cmaes-thesis: 5000 s over 167 generations; 33 + 3 x 100 generations left: 9970 s.
-expect "time left: 2.8 h for 4 runs, at their studies' measured seconds per generation (3D checks not counted); 41 runs of studies with no generation done yet not counted"
+# cmaes-thesis: 5000 s over 167 generations; 33 + 3 x 100 generations left: 9970 s. The other 26
+# runs of the thesis preset (ga-thesis/seed1 has none done) at the preset's rate, the same here:
+# 2600 generations, 77844 s. Nothing of thesis-code has run.
+expect "time left: 24.4 h for 30 runs: 4 at their studies' measured seconds per generation, 26 at their presets' (3D checks not counted); 15 runs of presets with no generation done yet not counted"
 
 list=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --list)
 [ "$(wc -l <<< "$list")" = 46 ] || fail "--list gave $(wc -l <<< "$list") runs, expected 46"
