@@ -876,8 +876,16 @@ pub struct VerifiedRow {
     /// Fitness at the verification fidelity, mm.
     #[serde(deserialize_with = "f64_or_nan")]
     pub verify_fitness_mm: f64,
+    /// Displacement at the verification fidelity when its run ended, mm (NaN in files that lack
+    /// it).
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub verify_distance_mm: f64,
     /// How the verification run ended ("completed", "height", ...).
     pub verify_reason: String,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// A run's `verify/verify.json`: its best designs re-simulated at another fidelity.

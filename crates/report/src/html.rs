@@ -4,6 +4,7 @@
 use crate::escape_markup as esc;
 use crate::files::{
     atomic_write, read_run_dir, DesignFile, FileError, GenerationRow, RunDir, Trajectory,
+    VerifiedRow,
 };
 use crate::plot::{self, PlotError, PlotFiles};
 use base64::Engine as _;
@@ -221,9 +222,13 @@ fn verification_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, 
             let Some(v) = &r.verification else { continue };
             let best = v.rank(1);
             let human = v.rank(0);
+            // A ratio of a penalty to a distance means nothing, so it is given only when both
+            // checks ran to the end.
             let ratio = match (best, human) {
                 (Some(b), Some(h))
-                    if h.verify_fitness_mm != 0.0
+                    if b.verify_reason == "completed"
+                        && h.verify_reason == "completed"
+                        && h.verify_fitness_mm != 0.0
                         && (b.verify_fitness_mm / h.verify_fitness_mm).is_finite() =>
                 {
                     format!("{:.1}%", 100.0 * b.verify_fitness_mm / h.verify_fitness_mm)
@@ -240,14 +245,37 @@ fn verification_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, 
                 label.clone(),
                 check,
                 mm(best.map(|b| b.search_fitness_mm)),
-                mm(best.map(|b| b.verify_fitness_mm)),
+                checked(best),
                 mm(human.map(|h| h.search_fitness_mm)),
-                mm(human.map(|h| h.verify_fitness_mm)),
+                checked(human),
                 ratio,
             ]);
         }
     }
     (header, rows)
+}
+
+/// A design's score at the check, with how its run ended when it did not complete: a penalised
+/// score alone ("-16.358") would read as walking backward, so the cell says "-16.358 (height rule
+/// after 1.546 mm)".
+fn checked(row: Option<&VerifiedRow>) -> String {
+    let Some(r) = row else { return "–".into() };
+    let score = mm(Some(r.verify_fitness_mm));
+    if r.verify_reason == "completed" {
+        return score;
+    }
+    let why = match r.verify_reason.as_str() {
+        "height" => "height rule",
+        "backward" => "moved backward",
+        "simulation-failed" => "simulation failed",
+        "timeout" => "timed out",
+        other => other,
+    };
+    if r.verify_distance_mm.is_finite() {
+        format!("{score} ({why} after {:.3} mm)", r.verify_distance_mm)
+    } else {
+        format!("{score} ({why})")
+    }
 }
 
 /// The number of seeds, with how many are finished when not all are: "5" or "5 (4 finished)".

@@ -163,9 +163,12 @@ fn report_from_two_groups() {
     )));
     // cma2 is unfinished, so the count is one so far.
     assert!(md.contains("| 2 of 2 so far |"), "{md}");
-    // The verification row: a null (non-finite) fitness is shown as a dash, not as garbage.
+    // The verification row: a null (non-finite) fitness is shown as a dash, not as garbage; a
+    // check that broke a rule says which and how far it had walked, and no ratio is given.
     assert!(
-        md.contains("| CMA-ES (thesis) | dim=3 | 4.500 | 3.000 | 2.630 | – | – |"),
+        md.contains(
+            "| CMA-ES (thesis) | dim=3 | 4.500 | 3.000 | 2.630 | – (height rule after 2.400 mm) | – |"
+        ),
         "{md}"
     );
     assert_eq!(md.matches("| finished |").count(), 3, "{md}");
