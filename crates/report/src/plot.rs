@@ -309,8 +309,9 @@ const SIZE: (u32, u32) = (900, 560);
 // Fitness per generation (Fig. 4.1 / 4.2 / 4.4)
 // ---------------------------------------------------------------------------------------------
 
-/// Best-so-far fitness per generation for each seed (thin lines), their mean (thick), the min–max
-/// band over seeds (shaded) and the human design (dashed). Thesis Fig. 4.1/4.2/4.4.
+/// Best-so-far fitness per generation for each seed (thin lines, a triangle where a restart
+/// began), their mean (thick), the min–max band over seeds (shaded) and the human design (dashed).
+/// Thesis Fig. 4.1/4.2/4.4.
 pub fn fitness_per_generation(
     runs: &[(&str, &[GenerationRow])],
     human_mm: Option<f64>,
@@ -374,6 +375,34 @@ fn draw_fitness<DB: DrawingBackend>(
             .draw_series(LineSeries::new(pts, c.mix(0.85).stroke_width(1)))?
             .label(label.to_string())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    // A restart (the `restart` counter going up) marks the first generation of the new start on
+    // its seed's line, so a jump after it reads as the new start's and a flat stretch before it
+    // as the reason for it.
+    let restarts: Vec<((f64, f64), RGBColor)> = runs
+        .iter()
+        .enumerate()
+        .flat_map(|(i, (_, rows))| {
+            rows.windows(2)
+                .filter(|w| w[1].restart > w[0].restart && w[1].best_so_far_mm.is_finite())
+                .map(move |w| {
+                    (
+                        (w[1].generation as f64, w[1].best_so_far_mm),
+                        series_color(i),
+                    )
+                })
+        })
+        .collect();
+    if !restarts.is_empty() {
+        let grey = RGBColor(90, 90, 90);
+        chart
+            .draw_series(
+                restarts
+                    .iter()
+                    .map(|&(p, c)| TriangleMarker::new(p, 6, c.filled())),
+            )?
+            .label("restart (first generation of a new start)")
+            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, grey.filled()));
     }
     if runs.len() > 1 {
         chart

@@ -109,6 +109,33 @@ fn all_plots_render() {
     .unwrap();
     check_png(&f.png, 900, 560);
     check_svg(&f.svg);
+    let svg = std::fs::read_to_string(&f.svg).unwrap();
+    assert!(!svg.contains("restart"), "no run restarted");
+
+    // Seed 1 restarts at generations 15 and 30: its line is marked there, once in the legend.
+    let mut restarted = r.clone();
+    for row in restarted[1].iter_mut() {
+        row.restart = u32::from(row.generation >= 15) + u32::from(row.generation >= 30);
+    }
+    let restarted_ref: Vec<(&str, &[GenerationRow])> =
+        restarted.iter().map(|x| ("seed", x.as_slice())).collect();
+    let f = fitness_per_generation(&restarted_ref, Some(2.63), "restarts", &d.join("restarts"))
+        .unwrap();
+    check_png(&f.png, 900, 560);
+    let svg = std::fs::read_to_string(&f.svg).unwrap();
+    assert_eq!(
+        svg.matches("restart (first generation of a new start)")
+            .count(),
+        1,
+        "{svg}"
+    );
+    // One triangle per restart plus the legend's (plotters draws a marker as a polygon).
+    let with = svg.matches("<polygon").count();
+    let without = std::fs::read_to_string(d.join("fitness.svg"))
+        .unwrap()
+        .matches("<polygon")
+        .count();
+    assert_eq!(with, without + 3, "{with} polygons against {without}");
 
     let ga: Vec<Vec<GenerationRow>> = (0..3)
         .map(|s| {
