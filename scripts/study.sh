@@ -6,7 +6,9 @@
 #        scripts/study.sh --status (each run's state: finished, stopped at generation N, or not
 #                                   started, with its best so far, whether it is verified in 3D
 #                                   and whether a job runs it now; then the time left at each
-#                                   study's measured rate, or its preset's for a study not begun)
+#                                   study's measured rate, or that of the runs with its preset and
+#                                   algorithm for a study not begun, and the 3D checks' time at
+#                                   the committed checks' measured seconds per design)
 #   MAX_WALL_S  stop (resumably) once this many seconds have passed (default: no limit)
 #   FILTER      only runs whose directory name contains this text (e.g. cmaes-thesis/)
 # Each run uses every core (one simulation per core). Results go to results/<study>/seed<N>/
@@ -89,9 +91,21 @@ if $status_only; then
       preset=$(grep -m 1 -o '^preset = "[a-z-]*"' "${args%% *}" 2>/dev/null | cut -d'"' -f2)
     fi
     preset=${preset:-default}
+    # The algorithm too (a GA generation evaluates only its new children): --algorithm, else the
+    # experiment file's, else the default.
+    if [[ "$args" =~ --algorithm\ ([a-z-]+) ]]; then
+      algorithm=${BASH_REMATCH[1]}
+    elif [[ "$args" != --* ]]; then
+      algorithm=$(grep -m 1 -o '^algorithm = "[a-z-]*"' "${args%% *}" 2>/dev/null | cut -d'"' -f2 || true)
+    else
+      algorithm=""
+    fi
+    kind=$preset/${algorithm:-cmaes}
+    verified=0
+    [ -f "$dir/verify/verify.json" ] && verified=1
     if [ ! -f "$dir/generations.csv" ]; then
       printf '%-42s not started\n' "$dir"
-      progress+="$study 0 0 - 0 $preset"$'\n'
+      progress+="$study 0 0 - 0 $kind 0"$'\n'
       continue
     fi
     n_started=$((n_started + 1))
@@ -108,36 +122,52 @@ if $status_only; then
     [ "$status" = finished ] && n_finished=$((n_finished + 1))
     [ -n "$best" ] && best=$(printf '%.4f mm' "$best")
     notes=""
-    [ -f "$dir/verify/verify.json" ] && notes=", verified in 3D"
+    [ "$verified" = 1 ] && notes=", verified in 3D"
     # A study.sh job (here or on another machine sharing the folder) holds it now.
     held "$dir" && notes+=", running now"
     printf '%-42s %s, best so far %s%s\n' "$dir" "$state" "${best:-none}" "$notes"
-    progress+="$study $((gen + 1)) ${wall:-0} ${budget:--} $([ "$status" = finished ] && echo 1 || echo 0) $preset"$'\n'
+    progress+="$study $((gen + 1)) ${wall:-0} ${budget:--} $([ "$status" = finished ] && echo 1 || echo 0) $kind $verified"$'\n'
   done
   echo "$n_finished of ${#runs[@]} runs finished, $((n_started - n_finished)) started and not finished"
   # The time left, from each study's own measured seconds per generation (its runs' wall time over
-  # their generations); a study none of whose runs has done a generation goes by its preset's rate
-  # (all that preset's runs together) and budget; a preset with no generation done has no rate.
-  awk '
-    { study[NR] = $1; done_[NR] = $2; fin[NR] = $5; preset[NR] = $6
-      if ($4 != "-") { budget[$1] = $4; pbudget[$6] = $4 }
-      gens[$1] += $2; wall[$1] += $3; pgens[$6] += $2; pwall[$6] += $3 }
+  # their generations); a study none of whose runs has done a generation goes by the rate of all
+  # the runs with its preset and algorithm, and their budget; a kind with no generation done has
+  # no rate. The 3D checks: each study with a run not verified checks those runs and the human
+  # design in one batch, as many at once as a run has cores, each at the mean seconds per design
+  # of the checks already in the results folder.
+  design_s=$(cat "$results"/*/*/verify/verify.json 2>/dev/null | grep -o '"wall_s": [0-9.]*' \
+    | awk '{ s += $2; n++ } END { if (n) printf "%.0f", s / n }')
+  cores=${workers[1]:-0}
+  [ "$cores" = 0 ] && cores=$(nproc)
+  awk -v design_s="${design_s:-0}" -v cores="$cores" '
+    { study[NR] = $1; done_[NR] = $2; fin[NR] = $5; kind[NR] = $6
+      if ($4 != "-") { budget[$1] = $4; kbudget[$6] = $4 }
+      gens[$1] += $2; wall[$1] += $3; kgens[$6] += $2; kwall[$6] += $3
+      if (!($1 in unverified)) { unverified[$1] = 0; order[++n_studies] = $1 }
+      unverified[$1] += !$7 }
     END {
       for (i = 1; i <= NR; i++) {
-        s = study[i]; p = preset[i]
+        s = study[i]; k = kind[i]
         if (fin[i]) continue
         if (gens[s] > 0 && (s in budget)) {
           left += (budget[s] - done_[i]) * wall[s] / gens[s]; own++
-        } else if (pgens[p] > 0 && (p in pbudget)) {
-          b = (s in budget) ? budget[s] : pbudget[p]
-          left += (b - done_[i]) * pwall[p] / pgens[p]; by_preset++
+        } else if (kgens[k] > 0 && (k in kbudget)) {
+          b = (s in budget) ? budget[s] : kbudget[k]
+          left += (b - done_[i]) * kwall[k] / kgens[k]; by_kind++
         } else unknown++
       }
-      if (own + by_preset) {
-        printf "time left: %.1f h for %d runs: %d at their studies\047 measured seconds per generation, %d at their presets\047 (3D checks not counted)", left / 3600, own + by_preset, own, by_preset
+      for (i = 1; i <= n_studies; i++) {
+        u = unverified[order[i]]
+        if (u) { checks++; rounds += int((u + 1 + cores - 1) / cores) }
+      }
+      if (own + by_kind) {
+        printf "time left: %.1f h for %d runs: %d at their studies\047 measured seconds per generation, %d at their presets\047 and algorithms\047", left / 3600, own + by_kind, own, by_kind
       } else printf "time left: no estimate yet"
-      if (unknown) printf "; %d runs of presets with no generation done yet not counted", unknown
+      if (unknown) printf "; %d runs of a preset and algorithm with no generation done yet not counted", unknown
       print ""
+      if (!checks) print "3D checks: none left"
+      else if (design_s > 0) printf "3D checks: %.1f h for %d studies (%d s per design, %d at once)\n", rounds * design_s / 3600, checks, design_s, cores
+      else printf "3D checks: %d studies, no estimate yet (no check done)\n", checks
     }' <<< "${progress%$'\n'}"
   exit 0
 fi

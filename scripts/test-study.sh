@@ -26,14 +26,15 @@ run() { # run DIR STATUS [LAST_ROW]
   { echo "$header"; [ -z "${3:-}" ] || echo "$3"; } > "$tmp/$1/generations.csv"
 }
 run cmaes-thesis/seed1 finished "99,1200,2.1,2.5,1.0,0.3,0,0,3000.5"
-mkdir -p "$tmp/cmaes-thesis/seed1/verify" && echo '{}' > "$tmp/cmaes-thesis/seed1/verify/verify.json"
+mkdir -p "$tmp/cmaes-thesis/seed1/verify"
+echo '{"designs": [{"wall_s": 200.0}, {"wall_s": 250.5}]}' > "$tmp/cmaes-thesis/seed1/verify/verify.json"
 run cmaes-thesis/seed2 interrupted "66,804,1.9,2.0218,1.0,0.5,0,0,1999.5"
 run ga-thesis/seed1 running
 
 fail() { echo "test-study: $*" >&2; exit 1; }
 # A job runs cmaes-thesis/seed2 now (holds its lock).
 hold "$tmp/cmaes-thesis/seed2.lock"
-status=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --status | sed 's/  */ /g')
+status=$(MAGEVO_RESULTS="$tmp" MAGEVO_WORKERS=2 scripts/study.sh --status | sed 's/  */ /g')
 let_go "$tmp/cmaes-thesis/seed2.lock"
 expect() { grep -qxF "$1" <<< "$status" || fail "no line \"$1\" in:"$'\n'"$status"; }
 expect "$tmp/cmaes-thesis/seed1 finished after 100 generations, best so far 2.5000 mm, verified in 3D"
@@ -41,10 +42,14 @@ expect "$tmp/cmaes-thesis/seed2 interrupted after 67 generations, best so far 2.
 expect "$tmp/ga-thesis/seed1 running after 0 generations, best so far none"
 expect "$tmp/cmaes-thesis/seed3 not started"
 expect "1 of 46 runs finished, 2 started and not finished"
-# cmaes-thesis: 5000 s over 167 generations; 33 + 3 x 100 generations left: 9970 s. The other 26
-# runs of the thesis preset (ga-thesis/seed1 has none done) at the preset's rate, the same here:
-# 2600 generations, 77844 s. Nothing of thesis-code has run.
-expect "time left: 24.4 h for 30 runs: 4 at their studies' measured seconds per generation, 26 at their presets' (3D checks not counted); 15 runs of presets with no generation done yet not counted"
+# cmaes-thesis: 5000 s over 167 generations; 33 + 3 x 100 generations left: 9970 s. The other 21
+# CMA-ES runs of the thesis preset at the rate of its CMA-ES runs, the same here: 2100
+# generations, 62874 s. No GA generation and nothing of thesis-code has run: 5 + 15 runs.
+expect "time left: 20.2 h for 25 runs: 4 at their studies' measured seconds per generation, 21 at their presets' and algorithms'; 20 runs of a preset and algorithm with no generation done yet not counted"
+# 3D checks at 225 s per design (the one check's mean), two at once: cmaes-thesis's 4 runs and the
+# human design in 3 rounds, 6 designs for each of the other five studies of five seeds (3
+# rounds), 2 for the no-height seed (1), 4 for each of the five three-seed studies (2): 29 rounds.
+expect "3D checks: 1.8 h for 12 studies (225 s per design, 2 at once)"
 
 list=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --list)
 [ "$(wc -l <<< "$list")" = 46 ] || fail "--list gave $(wc -l <<< "$list") runs, expected 46"
