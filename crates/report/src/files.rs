@@ -849,9 +849,64 @@ pub struct RunDir {
     pub human_gait: Option<Trajectory>,
     /// `verify/verify.json`, when the run was verified.
     pub verification: Option<Verification>,
+    /// The run's `long-*/` folders ([`LongSimulation`]), by name.
+    pub long: Vec<LongSimulation>,
     /// Where the robot meets the floor ([`floor_contact_mm`]), from the grid spacing and the
     /// floor layers in `config.resolved.toml`; 0 when that file is absent.
     pub floor_mm: f64,
+}
+
+/// Designs of a run simulated again for longer than its fitness window, kept in the run directory
+/// as `long-<name>/<design>/trajectory.csv` (each `<design>` folder is a `magevo simulate --out`;
+/// the study's no-height seed has `long-0.6s/best` and `long-0.6s/human`): whether a design walks
+/// on or stops once the window ends (thesis Fig. 3.3).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LongSimulation {
+    /// The folder's name after `long-` (`0.6s`).
+    pub name: String,
+    /// `(design folder, its trajectory)`, by folder name, `human` last.
+    pub designs: Vec<(String, Trajectory)>,
+}
+
+/// The `long-*/` folders of a run directory; a design folder without `trajectory.csv` is left out
+/// (a simulation still running, or one that failed to start), a trajectory that does not parse is
+/// an error naming it.
+fn read_long_simulations(run: &Path) -> Result<Vec<LongSimulation>, FileError> {
+    let sorted_dirs = |dir: &Path| -> Result<Vec<(String, PathBuf)>, FileError> {
+        let mut v = Vec::new();
+        for entry in fs::read_dir(dir).map_err(io_err(dir))? {
+            let entry = entry.map_err(io_err(dir))?;
+            if entry.path().is_dir() {
+                v.push((
+                    entry.file_name().to_string_lossy().into_owned(),
+                    entry.path(),
+                ));
+            }
+        }
+        v.sort();
+        Ok(v)
+    };
+    let mut out = Vec::new();
+    for (folder, path) in sorted_dirs(run)? {
+        let Some(name) = folder.strip_prefix("long-") else {
+            continue;
+        };
+        let mut designs = Vec::new();
+        for (design, dir) in sorted_dirs(&path)? {
+            let file = dir.join(TRAJECTORY_FILE);
+            if file.is_file() {
+                designs.push((design, read_trajectory(&file)?));
+            }
+        }
+        designs.sort_by_key(|(d, _)| d == "human");
+        if !designs.is_empty() {
+            out.push(LongSimulation {
+                name: name.to_string(),
+                designs,
+            });
+        }
+    }
+    Ok(out)
 }
 
 fn optional<T>(
@@ -943,6 +998,7 @@ pub fn read_run_dir(path: &Path) -> Result<RunDir, FileError> {
         best_gait: optional(&path.join(BEST_GAIT_FILE), read_trajectory)?,
         human_gait: optional(&path.join(HUMAN_GAIT_FILE), read_trajectory)?,
         verification: optional(&path.join(VERIFY_FILE), read_verification)?,
+        long: read_long_simulations(path)?,
         floor_mm: optional(&path.join(RESOLVED_CONFIG_FILE), read_floor)?.unwrap_or(0.0),
     })
 }

@@ -672,6 +672,54 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
         sections.push(sec);
     }
 
+    // A run's designs simulated past the fitness window (`long-*/`): do they walk on, or stop
+    // after one flip (thesis Fig. 3.3)?
+    let mut sec = Section {
+        title: "Longer simulations".into(),
+        figures: vec![],
+        html: String::new(),
+    };
+    for r in &runs {
+        for long in &r.long {
+            let labels: Vec<String> = long
+                .designs
+                .iter()
+                .map(|(d, _)| match d.as_str() {
+                    "best" | "human" => format!("{d} design"),
+                    other => other.to_string(),
+                })
+                .collect();
+            let panels: Vec<(&str, &Trajectory)> = labels
+                .iter()
+                .map(String::as_str)
+                .zip(long.designs.iter().map(|(_, t)| t))
+                .collect();
+            let what = format!("{} seed {}, {}", r.info.label, r.info.seed, long.name);
+            let base = format!(
+                "long_{}_{}",
+                slug(&r.path.display().to_string()),
+                slug(&long.name)
+            );
+            let f = plot::filmstrip(&panels, 6, r.floor_mm, &out.join(&base))?;
+            sec.figures.push((
+                f,
+                format!("{what}: gait snapshots over the whole simulation (thesis Fig. 3.3)"),
+            ));
+            let f = plot::displacement_over_time(
+                &panels,
+                &format!("{what}: displacement"),
+                &out.join(format!("{base}_displacement")),
+            )?;
+            sec.figures.push((
+                f,
+                format!("{what}: the central segment's displacement over time"),
+            ));
+        }
+    }
+    if !sec.figures.is_empty() {
+        sections.push(sec);
+    }
+
     // HTML.
     let mut h = String::new();
     h.push_str(

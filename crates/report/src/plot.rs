@@ -539,6 +539,79 @@ fn draw_compare<DB: DrawingBackend>(
 }
 
 // ---------------------------------------------------------------------------------------------
+// Displacement over time (Fig. 3.3)
+// ---------------------------------------------------------------------------------------------
+
+/// The central segment's displacement along y from its start, `(t_s, mm)` per sample: the
+/// robot's position as the default fitness measures it (segment `segments / 2`).
+pub fn central_displacement(t: &Trajectory) -> Vec<(f64, f64)> {
+    let c = t.segments / 2;
+    let Some(y0) = t.pos_mm.first().and_then(|p| p.get(c)).map(|p| p[1]) else {
+        return Vec::new();
+    };
+    t.t_s
+        .iter()
+        .zip(&t.pos_mm)
+        .filter_map(|(t, p)| p.get(c).map(|p| (*t, p[1] - y0)))
+        .collect()
+}
+
+/// Each trajectory's [`central_displacement`] over time, one line per design (the one labelled
+/// `human design` in the human design's red): a design that walks climbs on, one that only
+/// flips jumps once and stays. Thesis Fig. 3.3, as a curve.
+pub fn displacement_over_time(
+    trajectories: &[(&str, &Trajectory)],
+    title: &str,
+    base: &Path,
+) -> Result<PlotFiles, PlotError> {
+    render!(base, SIZE, |root| draw_displacement(
+        root,
+        trajectories,
+        title
+    ))
+}
+
+fn draw_displacement<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    trajectories: &[(&str, &Trajectory)],
+    title: &str,
+) -> R {
+    let series: Vec<Vec<(f64, f64)>> = trajectories
+        .iter()
+        .map(|(_, t)| central_displacement(t))
+        .collect();
+    let (Some(xr), Some(yr)) = (
+        finite_range(series.iter().flatten().map(|p| p.0)),
+        finite_range(series.iter().flatten().map(|p| p.1).chain([0.0])),
+    ) else {
+        return no_data(root, title, "no trajectory samples");
+    };
+    let mut chart = xy_chart(
+        root,
+        title,
+        xr,
+        yr,
+        ("time (s)", "central segment's displacement along y (mm)"),
+        false,
+    )?;
+    let mut others = 0;
+    for ((label, _), points) in trajectories.iter().zip(&series) {
+        let c = if *label == "human design" {
+            RGBColor(200, 30, 30)
+        } else {
+            others += 1;
+            series_color(others - 1)
+        };
+        let end = points.last().map_or(f64::NAN, |p| p.1);
+        chart
+            .draw_series(LineSeries::new(points.iter().copied(), c.stroke_width(2)))?
+            .label(format!("{label} ({end:.3} mm at the end)"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    legend_box(&mut chart, SeriesLabelPosition::UpperLeft)
+}
+
+// ---------------------------------------------------------------------------------------------
 // Design arrows (Fig. 4.5)
 // ---------------------------------------------------------------------------------------------
 

@@ -240,3 +240,49 @@ fn report_minimal_run_and_errors() {
         Err(ReportError::NoRuns)
     ));
 }
+
+/// A run's designs simulated past the fitness window (`long-*/`) get a filmstrip and a
+/// displacement figure each: here a design that jumps 2 mm and stays beside a human design that
+/// walks on.
+#[test]
+fn report_draws_longer_simulations() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = make_run(&tmp.path().join("nh"), "CMA-ES (nh)", "cmaes", 1, 1.0, true);
+    let without = build_report(std::slice::from_ref(&run), &tmp.path().join("out0")).unwrap();
+    let mut flip = gait(0.0);
+    for (t, row) in flip.t_s.iter().zip(flip.pos_mm.iter_mut()) {
+        for p in row.iter_mut() {
+            p[1] += (t / 0.05).min(1.0) * 2.0;
+        }
+    }
+    for (design, traj) in [("best", &flip), ("human", &gait(0.7))] {
+        let dir = run.join("long-0.6s").join(design);
+        std::fs::create_dir_all(&dir).unwrap();
+        write_trajectory(&dir.join(TRAJECTORY_FILE), traj).unwrap();
+    }
+    // A design folder whose simulation has not written its trajectory is left out.
+    std::fs::create_dir_all(run.join("long-0.6s/pending")).unwrap();
+    let out = tmp.path().join("out");
+    let s = build_report(std::slice::from_ref(&run), &out).unwrap();
+    assert_eq!(s.figures.len(), without.figures.len() + 2);
+    let html = std::fs::read_to_string(&s.html).unwrap();
+    assert!(html.contains("<h2>Longer simulations</h2>"), "no section");
+    assert!(html.contains("CMA-ES (nh) seed 1, 0.6s: gait snapshots over the whole simulation"));
+    let base = s
+        .figures
+        .iter()
+        .find(|f| f.png.to_string_lossy().ends_with("_0_6s_displacement.png"))
+        .expect("the displacement figure");
+    let svg = std::fs::read_to_string(&base.svg).unwrap();
+    // The end of each line: the best design's 2 mm jump, the human design's 0.7 × 2 mm walk.
+    assert!(svg.contains("best design (2.000 mm at the end)"), "{svg}");
+    assert!(svg.contains("human design (1.400 mm at the end)"));
+    assert!(!svg.contains("pending"));
+    // A trajectory there that does not parse is an error naming the file.
+    let bad = run.join("long-0.6s/best").join(TRAJECTORY_FILE);
+    std::fs::write(&bad, "t_s,seg0_y_mm,seg0_z_mm\n0,x,1\n").unwrap();
+    let e = build_report(&[run], &tmp.path().join("out2"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(&bad.display().to_string()), "{e}");
+}
