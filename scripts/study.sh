@@ -73,6 +73,15 @@ for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --
 # Beyond the thesis: the field program is part of the design. Searched at 20 Hz, where the best
 # design of cmaes-thesis/seed4 walks 1.7x as far as at 10 Hz (results/field-sweep/).
 for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set scenario.field.frequency_hz=20|CMA-ES (thesis, 20 Hz)"); done
+# setting NAME ARGS: a run's NAME, from `--NAME VALUE` in its arguments, else from `NAME = "VALUE"`
+# in the experiment file they start with; empty when neither gives it.
+setting() {
+  if [[ "$2" =~ --$1\ ([a-z-]+) ]]; then
+    echo "${BASH_REMATCH[1]}"
+  elif [[ "$2" != --* ]]; then
+    grep -m 1 -o "^$1 = \"[a-z-]*\"" "${2%% *}" 2>/dev/null | cut -d'"' -f2 || true
+  fi
+}
 if $status_only; then
   n_finished=0 n_started=0
   # One line per run for the estimate of the time left: study, generations done, their wall time,
@@ -84,23 +93,11 @@ if $status_only; then
     study=${study%/*}
     args=${entry#*|}
     args=${args%%|*}
-    # The preset decides a generation's cost (its scenario): from --preset, else the experiment file.
-    if [[ "$args" =~ --preset\ ([a-z-]+) ]]; then
-      preset=${BASH_REMATCH[1]}
-    else
-      preset=$(grep -m 1 -o '^preset = "[a-z-]*"' "${args%% *}" 2>/dev/null | cut -d'"' -f2)
-    fi
-    preset=${preset:-default}
-    # The algorithm too (a GA generation evaluates only its new children): --algorithm, else the
-    # experiment file's, else the default.
-    if [[ "$args" =~ --algorithm\ ([a-z-]+) ]]; then
-      algorithm=${BASH_REMATCH[1]}
-    elif [[ "$args" != --* ]]; then
-      algorithm=$(grep -m 1 -o '^algorithm = "[a-z-]*"' "${args%% *}" 2>/dev/null | cut -d'"' -f2 || true)
-    else
-      algorithm=""
-    fi
-    kind=$preset/${algorithm:-cmaes}
+    # The preset and the algorithm decide a generation's cost (the scenario; a GA generation
+    # evaluates only its new children).
+    preset=$(setting preset "$args")
+    algorithm=$(setting algorithm "$args")
+    kind=${preset:-default}/${algorithm:-cmaes}
     verified=0
     [ -f "$dir/verify/verify.json" ] && verified=1
     if [ ! -f "$dir/generations.csv" ]; then
@@ -143,7 +140,6 @@ if $status_only; then
     { study[NR] = $1; done_[NR] = $2; fin[NR] = $5; kind[NR] = $6
       if ($4 != "-") { budget[$1] = $4; kbudget[$6] = $4 }
       gens[$1] += $2; wall[$1] += $3; kgens[$6] += $2; kwall[$6] += $3
-      if (!($1 in unverified)) { unverified[$1] = 0; order[++n_studies] = $1 }
       unverified[$1] += !$7 }
     END {
       for (i = 1; i <= NR; i++) {
@@ -156,8 +152,8 @@ if $status_only; then
           left += (b - done_[i]) * kwall[k] / kgens[k]; by_kind++
         } else unknown++
       }
-      for (i = 1; i <= n_studies; i++) {
-        u = unverified[order[i]]
+      for (s in unverified) {
+        u = unverified[s]
         if (u) { checks++; rounds += int((u + 1 + cores - 1) / cores) }
       }
       if (own + by_kind) {
