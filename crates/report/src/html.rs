@@ -647,7 +647,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
             ));
         }
         if let Some(t) = human_gait {
-            panels.push(("human design", t));
+            panels.push((plot::HUMAN_LABEL, t));
         }
         if best_gait.is_none() {
             continue;
@@ -658,7 +658,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
     }
     if let (true, Some((r, t))) = (sec.figures.is_empty(), any_human_gait) {
         let f = plot::filmstrip(
-            &[("human design", t)],
+            &[(plot::HUMAN_LABEL, t)],
             6,
             r.floor_mm,
             &out.join("gait_human"),
@@ -685,7 +685,8 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
                 .designs
                 .iter()
                 .map(|(d, _)| match d.as_str() {
-                    "best" | "human" => format!("{d} design"),
+                    "human" => plot::HUMAN_LABEL.to_string(),
+                    "best" => "best design".to_string(),
                     other => other.to_string(),
                 })
                 .collect();

@@ -170,6 +170,13 @@ fn rgb(c: [u8; 3]) -> RGBColor {
     RGBColor(c[0], c[1], c[2])
 }
 
+/// The label of the human design's panel or line in the figures that show several designs; a
+/// line so labelled is drawn in [`HUMAN_COLOR`].
+pub const HUMAN_LABEL: &str = "human design";
+
+/// The human design's colour in every chart.
+const HUMAN_COLOR: RGBColor = RGBColor(200, 30, 30);
+
 fn series_color(i: usize) -> RGBColor {
     // Red is left out: it is the human design's line in every chart.
     const C: [RGBColor; 9] = [
@@ -437,7 +444,7 @@ fn finish_with_human<'a, DB: DrawingBackend + 'a>(
 ) -> R {
     if let Some(h) = human_mm.filter(|h| h.is_finite()) {
         let x = chart.x_range();
-        let style = RGBColor(200, 30, 30).stroke_width(2);
+        let style = HUMAN_COLOR.stroke_width(2);
         chart
             .draw_series(DashedLineSeries::new(
                 vec![(x.start, h), (x.end, h)],
@@ -542,11 +549,19 @@ fn draw_compare<DB: DrawingBackend>(
 // Displacement over time (Fig. 3.3)
 // ---------------------------------------------------------------------------------------------
 
-/// The central segment's displacement along y from its start, `(t_s, mm)` per sample: the
-/// robot's position as the default fitness measures it (segment `segments / 2`).
+/// The central segment's y at the first sample (mm): where the robot starts, as the default
+/// fitness measures its position (segment `segments / 2`).
+fn central_start_y(t: &Trajectory) -> Option<f64> {
+    t.pos_mm
+        .first()
+        .and_then(|p| p.get(t.segments / 2))
+        .map(|p| p[1])
+}
+
+/// The central segment's displacement along y from its start, `(t_s, mm)` per sample.
 pub fn central_displacement(t: &Trajectory) -> Vec<(f64, f64)> {
     let c = t.segments / 2;
-    let Some(y0) = t.pos_mm.first().and_then(|p| p.get(c)).map(|p| p[1]) else {
+    let Some(y0) = central_start_y(t) else {
         return Vec::new();
     };
     t.t_s
@@ -557,7 +572,7 @@ pub fn central_displacement(t: &Trajectory) -> Vec<(f64, f64)> {
 }
 
 /// Each trajectory's [`central_displacement`] over time, one line per design (the one labelled
-/// `human design` in the human design's red): a design that walks climbs on, one that only
+/// [`HUMAN_LABEL`] in the human design's red): a design that walks climbs on, one that only
 /// flips jumps once and stays. Thesis Fig. 3.3, as a curve.
 pub fn displacement_over_time(
     trajectories: &[(&str, &Trajectory)],
@@ -596,8 +611,8 @@ fn draw_displacement<DB: DrawingBackend>(
     )?;
     let mut others = 0;
     for ((label, _), points) in trajectories.iter().zip(&series) {
-        let c = if *label == "human design" {
-            RGBColor(200, 30, 30)
+        let c = if *label == HUMAN_LABEL {
+            HUMAN_COLOR
         } else {
             others += 1;
             series_color(others - 1)
@@ -954,12 +969,7 @@ impl FilmstripLayout {
             })
         };
         // The start position of each central segment belongs in the y range too (its marker).
-        let starts = trajectories.iter().filter_map(|(_, t)| {
-            t.pos_mm
-                .first()
-                .and_then(|p| p.get(t.segments / 2))
-                .map(|p| p[1])
-        });
+        let starts = trajectories.iter().filter_map(|(_, t)| central_start_y(t));
         let y_range = padded(finite_range(shown().map(|p| p[1]).chain(starts))?, 0.04);
         let z_top = finite_range(shown().map(|p| p[2]))?.1;
         let cols = trajectories.len() as u32;
@@ -1037,11 +1047,7 @@ fn draw_filmstrip<DB: DrawingBackend>(
             .bold_line_style(RGBColor(232, 232, 232))
             .draw()?;
         let centre = traj.segments / 2;
-        let start = traj
-            .pos_mm
-            .first()
-            .and_then(|p| p.get(centre))
-            .map(|p| p[1]);
+        let start = central_start_y(traj);
         for (r, (_, ks)) in l.rows.iter().enumerate() {
             let base = row_floor(r);
             chart.draw_series(std::iter::once(Rectangle::new(
