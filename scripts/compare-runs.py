@@ -21,7 +21,7 @@ from pathlib import Path
 
 
 def evaluations(run: Path) -> list:
-    """The run's evaluations, each as canonical text without its wall time."""
+    """The run's evaluations, in file order, each without its wall time."""
     path = run / "evaluations.jsonl"
     try:
         lines = path.read_text().splitlines()
