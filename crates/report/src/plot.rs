@@ -171,7 +171,7 @@ fn rgb(c: [u8; 3]) -> RGBColor {
 }
 
 /// The label of the human design's panel or line in the figures that show several designs; a
-/// line so labelled is drawn in [`HUMAN_COLOR`].
+/// line so labelled is drawn in the human design's red.
 pub const HUMAN_LABEL: &str = "human design";
 
 /// The human design's colour in every chart.
