@@ -235,3 +235,13 @@ fn issue_error_cause_is_printed_once() {
         "the cause is repeated: {err}"
     );
 }
+
+#[test]
+fn measure_from_at_or_after_the_end() {
+    // `--duration 0.001` ends the run before the fitness would start measuring.
+    let (err, file) = simulate_file("[fitness]\nmeasure_from_s = 0.002\n", &[]);
+    assert_contains_all(
+        &err,
+        &[&file, "fitness.measure_from_s", "0.002", "below duration_s"],
+    );
+}

@@ -22,6 +22,11 @@ fn drift_mm(g: f64, t: f64) -> f64 {
 
 /// Simulates the built-in walker in 2D with the given overrides; returns summary.json.
 fn sim(duration: f64, sets: &[&str]) -> Value {
+    sim_with_trajectory(duration, sets).0
+}
+
+/// As [`sim`], with trajectory.csv too.
+fn sim_with_trajectory(duration: f64, sets: &[&str]) -> (Value, Csv) {
     let d = tmp();
     let out = d.path().join("o");
     let dur = duration.to_string();
@@ -42,7 +47,7 @@ fn sim(duration: f64, sets: &[&str]) -> Value {
         "trajectory ends at {t_end}, summary says {}",
         sum["sim_time_s"]
     );
-    sum
+    (sum, traj)
 }
 
 fn assert_close(a: f64, b: f64, rel: f64, what: &str) {
@@ -236,4 +241,34 @@ fn the_default_rule_does_not_fire_while_falling() {
     let sum = sim(0.005, &[]);
     assert_eq!(sum["termination_reason"], "completed", "{sum:#}");
     assert_eq!(sum["terminated_early"], false);
+}
+
+#[test]
+fn measure_from_scores_the_distance_walked_after_it() {
+    // Free fall under −y gravity for 1.4 ms (2000 steps), the trajectory recorded every 1000
+    // steps. Measured from 0.7 ms the fitness is the segment's move over the second half alone:
+    // the trajectory's last row minus its middle one, to the bit, and by the closed form
+    // d(1.4 ms) − d(0.7 ms). The rules still measure from t = 0 and the distance stays the whole.
+    let sets = [
+        "physics.gravity=[0.0, -9.81, -9.81]",
+        "fitness.backward_limit_mm=1e9",
+        "output.record_every_steps=1000",
+    ];
+    let (whole, _) = sim_with_trajectory(0.0014, &sets);
+    let mut later_sets = sets.to_vec();
+    later_sets.push("fitness.measure_from_s=0.0007");
+    let (later, traj) = sim_with_trajectory(0.0014, &later_sets);
+    assert_eq!(later["termination_reason"], "completed", "{later:#}");
+    assert_eq!(later["distance_mm"], whole["distance_mm"], "{later:#}");
+    assert_eq!(whole["fitness_mm"], whole["distance_mm"], "{whole:#}");
+    let y = traj.f64s("seg4_y_mm");
+    assert_eq!(y.len(), 3, "rows at 0, 0.7 and 1.4 ms");
+    let f = later["fitness_mm"].as_f64().unwrap();
+    assert_eq!(f, y[2] - y[1], "{later:#}");
+    assert_close(
+        f,
+        -(drift_mm(9.81, 0.0014) - drift_mm(9.81, 0.0007)),
+        0.05,
+        "distance over the second half",
+    );
 }

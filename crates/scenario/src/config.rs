@@ -403,6 +403,12 @@ pub struct FitnessConfig {
     /// tune a design to it; more cost proportionally more.
     #[serde(default = "d_samplings")]
     pub samplings: u32,
+    /// The time from which the fitness measures the distance walked, s. Default 0: from the start,
+    /// as the thesis. A later start scores steady walking rather than the first strides: with
+    /// `duration_s = 0.6` and 0.2 here the fitness is the distance over cycles 3 to 6 of the 10 Hz
+    /// field. The rules still measure from t = 0. Must be below `duration_s`.
+    #[serde(default)]
+    pub measure_from_s: f64,
 }
 
 fn d_backward() -> f64 {

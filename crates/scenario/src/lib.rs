@@ -428,6 +428,16 @@ impl Scenario {
                 &format!("1 to {MAX_SAMPLINGS}"),
             );
         }
+        if !(fit.measure_from_s.is_finite()
+            && fit.measure_from_s >= 0.0
+            && fit.measure_from_s < c.duration_s)
+        {
+            return bad(
+                "fitness.measure_from_s",
+                fit.measure_from_s.to_string(),
+                &format!("a time >= 0 s and below duration_s ({} s)", c.duration_s),
+            );
+        }
         if !(fit.penalty_mm_s.is_finite() && fit.penalty_mm_s <= 0.0) {
             return bad(
                 "fitness.penalty_mm_s",

@@ -86,9 +86,10 @@ pub struct TrajectoryRow {
 /// The result of one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
-    /// The score: the displacement if completed, penalty / t_stop otherwise (mm).
+    /// The score: the displacement from `fitness.measure_from_s` to the end if completed,
+    /// penalty / t_stop otherwise (mm).
     pub fitness_mm: f64,
-    /// Displacement along +y of the fitness segment when the run ended, mm.
+    /// Displacement along +y of the fitness segment from t = 0 to when the run ended, mm.
     pub distance_mm: f64,
     /// True unless the full duration was simulated.
     pub terminated_early: bool,
@@ -183,6 +184,15 @@ impl Scenario {
             }
             None => c.time.dt_s,
         }
+    }
+
+    /// The step from which the fitness measures the distance walked (`fitness.measure_from_s`
+    /// rounded up to a whole step, as [`Self::total_steps`]; 0 by default, and never more than
+    /// `total_steps` for a validated scenario).
+    pub fn measure_from_step(&self) -> u64 {
+        ((self.config.fitness.measure_from_s / self.dt()) - 1e-9)
+            .ceil()
+            .max(0.0) as u64
     }
 
     /// Number of steps for the whole duration (rounded up).
@@ -319,6 +329,9 @@ impl Scenario {
             segments,
         );
         let initial = means.compute(&sim, axes);
+        // The fitness measures from the first step at or after `fitness.measure_from_s`.
+        let from_step = self.measure_from_step();
+        let mut from = initial.clone();
         let mut trajectory = vec![TrajectoryRow {
             t_s: 0.0,
             segments_mm: initial.clone(),
@@ -345,8 +358,12 @@ impl Scenario {
             let at_check = step.is_multiple_of(check_every);
             let at_record = step.is_multiple_of(record_every) || step == total;
             let at_frame = observer.wants_frame(step);
-            if at_check || at_record || at_frame {
+            let at_from = step == from_step;
+            if at_check || at_record || at_frame || at_from {
                 last = means.compute(&sim, axes);
+            }
+            if at_from {
+                from.clone_from(&last);
             }
             if at_record {
                 trajectory.push(TrajectoryRow {
@@ -396,7 +413,7 @@ impl Scenario {
             // SPEC §4: penalty / t_stop, so a robot that fails sooner scores worse.
             c.fitness.penalty_mm_s / sim.time().max(dt)
         } else {
-            distance_mm
+            last[fit_seg][1] - from[fit_seg][1]
         };
         Ok(Outcome {
             fitness_mm,
