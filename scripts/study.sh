@@ -73,6 +73,10 @@ for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --
 # Beyond the thesis: the field program is part of the design. Searched at 20 Hz, where the best
 # design of cmaes-thesis/seed4 walks 1.7x as far as at 10 Hz (results/field-sweep/).
 for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set scenario.field.frequency_hz=20|CMA-ES (thesis, 20 Hz)"); done
+# Beyond the thesis: steady walking. The thesis preset's evolved walkers stall after four or five
+# cycles (results/long-1.2s/); scored over cycles 3 to 6 (three times the cost per evaluation),
+# does the search find one that walks on?
+runs+=("cmaes-steady/seed1|--preset thesis --seed 1 --set scenario.duration_s=0.6 --set scenario.fitness.measure_from_s=0.2|CMA-ES (thesis, scored over cycles 3-6)")
 # setting NAME ARGS: a run's NAME, from `--NAME VALUE` in its arguments, else from `NAME = "VALUE"`
 # in the experiment file they start with; empty when neither gives it.
 setting() {
@@ -98,6 +102,8 @@ if $status_only; then
     preset=$(setting preset "$args")
     algorithm=$(setting algorithm "$args")
     kind=${preset:-default}/${algorithm:-cmaes}
+    # So does the simulated time, where a run changes it.
+    [[ "$args" =~ duration_s=([0-9.]+) ]] && kind+="/${BASH_REMATCH[1]}s"
     verified=0
     [ -f "$dir/verify/verify.json" ] && verified=1
     if [ ! -f "$dir/generations.csv" ]; then
