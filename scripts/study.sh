@@ -102,13 +102,14 @@ if $status_only; then
     preset=$(setting preset "$args")
     algorithm=$(setting algorithm "$args")
     kind=${preset:-default}/${algorithm:-cmaes}
-    # So does the simulated time, where a run changes it.
-    [[ "$args" =~ duration_s=([0-9.]+) ]] && kind+="/${BASH_REMATCH[1]}s"
+    # And the simulated time: a run that changes the presets' 0.2 s costs in proportion.
+    scale=1
+    [[ "$args" =~ duration_s=([0-9.]+) ]] && scale=$(awk -v d="${BASH_REMATCH[1]}" 'BEGIN { print d / 0.2 }')
     verified=0
     [ -f "$dir/verify/verify.json" ] && verified=1
     if [ ! -f "$dir/generations.csv" ]; then
       printf '%-42s not started\n' "$dir"
-      progress+="$study 0 0 - 0 $kind 0"$'\n'
+      progress+="$study 0 0 - 0 $kind 0 $scale"$'\n'
       continue
     fi
     n_started=$((n_started + 1))
@@ -129,15 +130,16 @@ if $status_only; then
     # A study.sh job (here or on another machine sharing the folder) holds it now.
     held "$dir" && notes+=", running now"
     printf '%-42s %s, best so far %s%s\n' "$dir" "$state" "${best:-none}" "$notes"
-    progress+="$study $((gen + 1)) ${wall:-0} ${budget:--} $([ "$status" = finished ] && echo 1 || echo 0) $kind $verified"$'\n'
+    progress+="$study $((gen + 1)) ${wall:-0} ${budget:--} $([ "$status" = finished ] && echo 1 || echo 0) $kind $verified $scale"$'\n'
   done
   echo "$n_finished of ${#runs[@]} runs finished, $((n_started - n_finished)) started and not finished"
   # The time left, from each study's own measured seconds per generation (its runs' wall time over
   # their generations); a study none of whose runs has done a generation goes by the rate of all
-  # the runs with its preset and algorithm, and their budget; a kind with no generation done has
-  # no rate. The 3D checks: each study with a run not verified checks those runs and the human
-  # design in one batch, as many at once as a run has cores, each at the mean seconds per design
-  # of the checks already in the results folder.
+  # the runs with its preset and algorithm, and their budget, per simulated second; a kind with no
+  # generation done has no rate. The 3D checks: each study with a run not verified checks those
+  # runs and the human design in one batch, as many at once as a run has cores, each at the mean
+  # seconds per design of the checks already in the results folder, in proportion to the study's
+  # simulated time.
   design_s=$(cat "$results"/*/*/verify/verify.json 2>/dev/null | grep -o '"wall_s": [0-9.]*' \
     | awk '{ s += $2; n++ } END { if (n) printf "%.0f", s / n }')
   cores=${workers[1]:-0}
@@ -145,8 +147,8 @@ if $status_only; then
   awk -v design_s="${design_s:-0}" -v cores="$cores" '
     { study[NR] = $1; done_[NR] = $2; fin[NR] = $5; kind[NR] = $6
       if ($4 != "-") { budget[$1] = $4; kbudget[$6] = $4 }
-      gens[$1] += $2; wall[$1] += $3; kgens[$6] += $2; kwall[$6] += $3
-      unverified[$1] += !$7 }
+      gens[$1] += $2; wall[$1] += $3; kgens[$6] += $2; kwall[$6] += $3 / $8
+      scale[NR] = $8; sscale[$1] = $8; unverified[$1] += !$7 }
     END {
       for (i = 1; i <= NR; i++) {
         s = study[i]; k = kind[i]
@@ -155,12 +157,12 @@ if $status_only; then
           left += (budget[s] - done_[i]) * wall[s] / gens[s]; own++
         } else if (kgens[k] > 0 && (k in kbudget)) {
           b = (s in budget) ? budget[s] : kbudget[k]
-          left += (b - done_[i]) * kwall[k] / kgens[k]; by_kind++
+          left += (b - done_[i]) * kwall[k] / kgens[k] * scale[i]; by_kind++
         } else unknown++
       }
       for (s in unverified) {
         u = unverified[s]
-        if (u) { checks++; rounds += int((u + 1 + cores - 1) / cores) }
+        if (u) { checks++; rounds += int((u + 1 + cores - 1) / cores) * sscale[s] }
       }
       if (own + by_kind) {
         printf "time left: %.1f h for %d runs: %d at their studies\047 measured seconds per generation, %d at their presets\047 and algorithms\047", left / 3600, own + by_kind, own, by_kind

@@ -45,14 +45,14 @@ expect "$tmp/cmaes-thesis/seed3 not started"
 expect "1 of 47 runs finished, 2 started and not finished"
 # cmaes-thesis: 5000 s over 167 generations; 33 + 3 x 100 generations left: 9970 s. The other 21
 # CMA-ES runs of the thesis preset at the rate of its CMA-ES runs, the same here: 2100
-# generations, 62874 s. No GA generation, nothing of thesis-code and no 0.6 s run has run:
-# 5 + 15 + 1 runs.
-expect "time left: 20.2 h for 25 runs: 4 at their studies' measured seconds per generation, 21 at their presets' and algorithms'; 21 runs of a preset and algorithm with no generation done yet not counted"
+# generations, 62874 s; the steady-walking seed, 0.6 s, at three times that rate: 100
+# generations, 8982 s. No GA generation and nothing of thesis-code has run: 5 + 15 runs.
+expect "time left: 22.7 h for 26 runs: 4 at their studies' measured seconds per generation, 22 at their presets' and algorithms'; 20 runs of a preset and algorithm with no generation done yet not counted"
 # 3D checks at 225 s per design (the one check's mean), two at once: cmaes-thesis's 4 runs and the
 # human design in 3 rounds, 6 designs for each of the other five studies of five seeds (3
-# rounds), 2 each for the no-height and steady-walking seeds (1), 4 for each of the five
-# three-seed studies (2): 30 rounds.
-expect "3D checks: 1.9 h for 13 studies (225 s per design, 2 at once)"
+# rounds), 2 for the no-height seed (1), 4 for each of the five three-seed studies (2), and 2 for
+# the steady-walking seed (1, at three times the time per design): 32 rounds' time.
+expect "3D checks: 2.0 h for 13 studies (225 s per design, 2 at once)"
 
 list=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --list)
 [ "$(wc -l <<< "$list")" = 47 ] || fail "--list gave $(wc -l <<< "$list") runs, expected 47"
