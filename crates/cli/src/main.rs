@@ -84,6 +84,10 @@ struct SimulateArgs {
     /// thesis (default) or thesis-code.
     #[arg(long)]
     preset: Option<String>,
+    /// A run directory of `optimize`: simulate in its scenario, its best design unless --design
+    /// says otherwise.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "preset"])]
+    run: Option<PathBuf>,
     /// human, a design file (best.toml), or comma-separated values y1,z1,y2,z2,...
     #[arg(long, allow_hyphen_values = true)]
     design: Option<String>,
@@ -216,9 +220,14 @@ fn bar(len: u64, quiet: bool, template: &str) -> ProgressBar {
 }
 
 fn simulate(a: SimulateArgs) -> Result<()> {
+    let design = a.design.clone().or_else(|| {
+        a.run
+            .as_ref()
+            .map(|r| r.join("best.toml").display().to_string())
+    });
     // A design found with searched scenario keys (the field's frequency, say) is simulated with
     // their values, unless a flag or `--set` names the key again.
-    let mut sets = match &a.design {
+    let mut sets = match &design {
         Some(d) => magevo_run::simulate::design_overrides(d)?,
         None => Vec::new(),
     };
@@ -232,8 +241,13 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         sets.push(format!("duration_s={t}"));
     }
     sets.extend(a.sets.iter().cloned());
-    let scenario = Scenario::load(a.scenario.as_deref(), a.preset.as_deref(), &sets)?;
-    let (magnetization, label) = match &a.design {
+    let scenario = match &a.run {
+        Some(run) => {
+            run_scenario(run)?.with_overrides(&sets, &format!("{} (simulate)", run.display()))?
+        }
+        None => Scenario::load(a.scenario.as_deref(), a.preset.as_deref(), &sets)?,
+    };
+    let (magnetization, label) = match &design {
         Some(d) => magevo_run::simulate::parse_design(d, scenario.config.robot.segments)?,
         None => (
             scenario.config.robot.magnetization.clone(),
@@ -310,6 +324,24 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     }
     println!("wrote {}", a.out.display());
     Ok(())
+}
+
+/// The scenario a run directory's experiment optimized in.
+fn run_scenario(run: &std::path::Path) -> Result<Scenario> {
+    if !run.join("config.resolved.toml").is_file() {
+        bail!(
+            "--run {}: not a run directory of `magevo optimize` (no config.resolved.toml)",
+            run.display()
+        );
+    }
+    magevo_run::optimize::resolved_experiment(run)?
+        .scenario
+        .with_context(|| {
+            format!(
+                "--run {}: a test-function run has no robot to simulate",
+                run.display()
+            )
+        })
 }
 
 struct Progress {

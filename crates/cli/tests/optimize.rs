@@ -621,3 +621,97 @@ fn field_frequency_searched_with_the_magnetization() {
     assert_eq!(by_rank("1").parse::<f64>().ok(), Some(hz), "{:?}", c.rows);
     assert_eq!(by_rank("0"), "", "{:?}", c.rows);
 }
+
+/// `simulate --run RUN_DIR` simulates in the run's own scenario (here the published code's
+/// preset at 15 Hz, which the built-in walker is not) and its best design, so it reproduces the
+/// run's best fitness; `--design human` swaps the design only. Without the run's scenario the
+/// same design scores otherwise.
+#[test]
+fn simulate_run_uses_the_run_scenario_and_best_design() {
+    let d = tmp();
+    let out = tiny_run(
+        d.path(),
+        "code15",
+        &[
+            "--preset",
+            "thesis-code",
+            "--set",
+            "scenario.field.frequency_hz=15",
+        ],
+    );
+    let best = *read_csv(&out.join("generations.csv"))
+        .f64s("best_so_far_mm")
+        .last()
+        .unwrap();
+    let sim = d.path().join("sim_run");
+    run_ok(
+        d.path(),
+        &["simulate", "--run", s(&out), "-q", "--out", s(&sim)],
+    );
+    let sum = read_json(&sim.join("summary.json"));
+    assert_eq!(sum["fitness_mm"].as_f64().unwrap(), best, "{sum:#}");
+    let resolved = std::fs::read_to_string(sim.join("scenario.resolved.toml")).unwrap();
+    assert!(resolved.contains("frequency_hz = 15.0"), "{resolved}");
+    assert!(resolved.contains("dim = 2"), "{resolved}");
+
+    // The built-in walker at the same dimension and duration scores the same design otherwise.
+    let plain = d.path().join("sim_plain");
+    run_ok(
+        d.path(),
+        &sim2d(
+            "0.01",
+            &[
+                "--design",
+                s(&out.join("best.toml")),
+                "-q",
+                "--out",
+                s(&plain),
+            ],
+        ),
+    );
+    assert_ne!(
+        read_json(&plain.join("summary.json"))["fitness_mm"],
+        sum["fitness_mm"]
+    );
+
+    let human = d.path().join("sim_human");
+    run_ok(
+        d.path(),
+        &[
+            "simulate",
+            "--run",
+            s(&out),
+            "--design",
+            "human",
+            "-q",
+            "--out",
+            s(&human),
+        ],
+    );
+    let h = std::fs::read_to_string(human.join("scenario.resolved.toml")).unwrap();
+    assert_eq!(
+        h, resolved,
+        "the human design is simulated in the run's scenario"
+    );
+
+    let err = run_err(
+        d.path(),
+        &["simulate", "--run", s(&out), "--preset", "thesis", "-q"],
+    );
+    assert_contains_all(&err, &["--run", "--preset"]);
+    let err = run_err(
+        d.path(),
+        &[
+            "simulate",
+            "--run",
+            s(d.path()),
+            "-q",
+            "--out",
+            s(&d.path().join("x")),
+        ],
+    );
+    assert_contains_all(
+        &err,
+        &[s(d.path()), "not a run directory", "config.resolved.toml"],
+    );
+}
