@@ -7,7 +7,7 @@
 # finishes, the no-height seed's 0.6 s re-simulation, the steps after a run held back when less
 # than half an hour of the wall limit is left, several jobs at once, a run another holds, and one
 # let go by its holder while the study runs, and a study finished earlier checked before any run.
-# Last, scripts/compare-runs.py on made-up evaluations.
+# Then scripts/compare-runs.py on made-up evaluations, and scripts/walks-on.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tmp=$(mktemp -d)
@@ -81,7 +81,17 @@ case $cmd in
     fi
     ;;
   verify) for a in "$@"; do [ -d "$a" ] && mkdir -p "$a/verify" && echo '{}' > "$a/verify/verify.json"; done ;;
-  simulate) mkdir -p "$out"; echo '{}' > "$out/summary.json" ;;
+  simulate)
+    # FAKE_FAIL: a simulation whose output folder ends so fails and writes nothing.
+    [ -n "${FAKE_FAIL:-}" ] && [[ "$out" == *"$FAKE_FAIL" ]] && exit 1
+    mkdir -p "$out"
+    echo '{}' > "$out/summary.json"
+    # Three segments; the central one walks 10 mm/s (the human design 1 mm/s).
+    k=10; [[ " $* " == *" --design human "* ]] && k=1
+    { echo "t_s,seg0_y_mm,seg0_z_mm,seg1_y_mm,seg1_z_mm,seg2_y_mm,seg2_z_mm"
+      for t in 0 0.2 0.6 1.2; do awk -v t=$t -v k=$k 'BEGIN { printf "%s,0,1,%s,1,9,1\n", t, 5 + k * t }'; done
+    } > "$out/trajectory.csv"
+    ;;
 esac
 FAKE
 chmod +x "$fake"
@@ -203,5 +213,46 @@ compare a b 0 "the same evaluations, to the bit"
 compare a c 1 "the shorter run is the start of the longer one"
 compare a d 1 "first difference: evaluation 2 (generation 0, index 1), in fitness_mm"
 compare a nowhere 2 "cannot read $tmp/cmp/nowhere/evaluations.jsonl"
+
+# scripts/walks-on.sh: the best seed of each study whose seeds have all finished, and the human
+# design, simulated for 1.2 s in that run's scenario (both at once, so the log is sorted); a study
+# with a seed not finished is left out; a failed simulation is reported, the others go on, the
+# status is 1; a second call keeps what is there and simulates only what is missing.
+walks_on() { # walks_on LOG [ENV...]: scripts/walks-on.sh on $tmp/w; its status
+  : > "$tmp/$1.log"
+  local log=$1 status=0
+  shift
+  env "$@" MAGEVO_RESULTS="$tmp/w" MAGEVO_BIN="$fake" FAKE_LOG="$tmp/$log.log" scripts/walks-on.sh \
+    > "$tmp/$log.out" 2>&1 || status=$?
+  sort -o "$tmp/$log.log" "$tmp/$log.log"
+  return $status
+}
+best_of() { # best_of STUDY F1 F2 F3: three finished seeds with these fitnesses
+  local study=$1 s=1 f
+  shift
+  for f in "$@"; do
+    finished "w/$study/seed$s"
+    echo "fitness_mm = $f" > "$tmp/w/$study/seed$s/best.toml"
+    s=$((s + 1))
+  done
+}
+best_of cmaes-direction 1.0 3.5 2.0
+best_of cmaes-levels 2.5 -3.0 0.5
+for s in 1 2 3 4; do finished w/cmaes-thesis/seed$s; echo "fitness_mm = 9.0" > "$tmp/w/cmaes-thesis/seed$s/best.toml"; done
+long() { echo "simulate --run R/$1 $2--dim 2 --duration 1.2 --set fitness.height_rule.rule=none --out R/$1/long-1.2s/$3 -q"; }
+status=0; walks_on w1 FAKE_FAIL=cmaes-levels/seed1/long-1.2s/human || status=$?
+[ "$status" = 1 ] || fail "walks-on with a failed simulation gave status $status: $(cat "$tmp/w1.out")"
+expect_log w1 "$(for r in cmaes-direction/seed2 cmaes-levels/seed1; do
+  long $r "" best; long $r "--design human " human; done | sort)"
+grep -qxF "skip   cmaes-thesis: not every seed has finished" "$tmp/w1.out" || fail "walks-on said: $(cat "$tmp/w1.out")"
+grep -qxF "failed $tmp/w/cmaes-levels/seed1/long-1.2s/human: no trajectory written" "$tmp/w1.out" ||
+  fail "walks-on did not report the failure: $(cat "$tmp/w1.out")"
+header="study,run,best_mm_0.2s,best_mm_0.6s,best_mm_1.2s,human_mm_0.2s,human_mm_0.6s,human_mm_1.2s"
+[ "$(cat "$tmp/w/long-1.2s/studies.csv")" = "$header
+cmaes-direction,seed2,2.000,6.000,12.000,0.200,0.600,1.200" ] || fail "studies.csv: $(cat "$tmp/w/long-1.2s/studies.csv")"
+walks_on w2 || fail "walks-on again: $(cat "$tmp/w2.out")"
+expect_log w2 "$(long cmaes-levels/seed1 "--design human " human)"
+[ "$(tail -n 1 "$tmp/w/long-1.2s/studies.csv")" = "cmaes-levels,seed1,2.000,6.000,12.000,0.200,0.600,1.200" ] ||
+  fail "studies.csv: $(cat "$tmp/w/long-1.2s/studies.csv")"
 
 echo "test-study: ok"
