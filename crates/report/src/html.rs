@@ -205,6 +205,51 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
 
 /// Header and rows of the verification table: each verified run's best design and the human
 /// design, at the search's fidelity and at the check's.
+/// One row per design of each run's `long-*/` simulations: the central segment's distance at a
+/// third, two thirds and the end of the simulation (the longest design's end), each with its
+/// time. A design that walks on gains in every third; one that stalls or only flips does not.
+fn long_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, Vec<Vec<String>>) {
+    let header = vec![
+        "run directory",
+        "study",
+        "simulation",
+        "design",
+        "at a third (mm)",
+        "at two thirds (mm)",
+        "at the end (mm)",
+    ];
+    let mut rows = Vec::new();
+    for (label, g) in groups {
+        for r in g {
+            for long in &r.long {
+                let t_max = long
+                    .designs
+                    .iter()
+                    .filter_map(|(_, t)| t.t_s.last().copied())
+                    .fold(0.0f64, f64::max);
+                for (design, t) in &long.designs {
+                    let moved = plot::central_displacement(t);
+                    let mut row = vec![
+                        r.path.display().to_string(),
+                        label.clone(),
+                        long.name.clone(),
+                        design.clone(),
+                    ];
+                    let times: Vec<f64> = moved.iter().map(|m| m.0).collect();
+                    for (at, k) in plot::frame_picks(&times, t_max, 3) {
+                        row.push(k.map_or_else(
+                            || format!("– (ended before {at:.2} s)"),
+                            |k| format!("{:.3} at {:.2} s", moved[k].1, moved[k].0),
+                        ));
+                    }
+                    rows.push(row);
+                }
+            }
+        }
+    }
+    (header, rows)
+}
+
 fn verification_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, Vec<Vec<String>>) {
     let header = vec![
         "run directory",
@@ -357,21 +402,59 @@ fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)
             );
         }
     }
-    let (header, rows) = verification_table(groups);
-    if !rows.is_empty() {
-        let _ = writeln!(m, "\n| {} |", header.join(" | "));
-        let _ = writeln!(m, "|---|---|---|{}", "---:|".repeat(header.len() - 3));
-        for row in rows {
-            let _ = writeln!(m, "| {} |", row.join(" | "));
-        }
-    }
+    markdown_table(&mut m, verification_table(groups), 3);
+    markdown_table(&mut m, long_table(groups), 4);
     m
+}
+
+/// Appends a table of [`verification_table`]'s or [`long_table`]'s shape, its first
+/// `text_columns` left-aligned and the rest (numbers) right-aligned; nothing without rows.
+fn markdown_table(
+    m: &mut String,
+    (header, rows): (Vec<&str>, Vec<Vec<String>>),
+    text_columns: usize,
+) {
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(m, "\n| {} |", header.join(" | "));
+    let _ = writeln!(
+        m,
+        "|{}{}",
+        "---|".repeat(text_columns),
+        "---:|".repeat(header.len() - text_columns)
+    );
+    for row in rows {
+        let _ = writeln!(m, "| {} |", row.join(" | "));
+    }
 }
 
 struct Section {
     title: String,
     figures: Vec<(PlotFiles, String)>,
     html: String,
+}
+
+/// A table of [`verification_table`]'s or [`long_table`]'s shape as HTML; empty without rows.
+fn html_table((header, rows): (Vec<&str>, Vec<Vec<String>>)) -> String {
+    let mut h = String::new();
+    if rows.is_empty() {
+        return h;
+    }
+    h.push_str("<table class=\"runs\">\n<tr>");
+    for c in &header {
+        let _ = write!(h, "<th>{}</th>", esc(c));
+    }
+    h.push_str("</tr>\n");
+    for row in rows {
+        h.push_str("<tr>");
+        for c in row {
+            let _ = write!(h, "<td>{}</td>", esc(&c));
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("</table>\n");
+    h
 }
 
 fn img_tag(out: &Path, f: &PlotFiles, alt: &str) -> Result<String, ReportError> {
@@ -677,7 +760,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
     let mut sec = Section {
         title: "Longer simulations".into(),
         figures: vec![],
-        html: String::new(),
+        html: html_table(long_table(&groups)),
     };
     for r in &runs {
         for long in &r.long {
@@ -800,21 +883,10 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
         }
         h.push_str("</table>\n");
     }
-    let (header, rows) = verification_table(&groups);
-    if !rows.is_empty() {
-        h.push_str("<h2>Verification at another fidelity</h2>\n<table class=\"runs\">\n<tr>");
-        for c in &header {
-            let _ = write!(h, "<th>{}</th>", esc(c));
-        }
-        h.push_str("</tr>\n");
-        for row in rows {
-            h.push_str("<tr>");
-            for c in row {
-                let _ = write!(h, "<td>{}</td>", esc(&c));
-            }
-            h.push_str("</tr>\n");
-        }
-        h.push_str("</table>\n");
+    let verification = html_table(verification_table(&groups));
+    if !verification.is_empty() {
+        h.push_str("<h2>Verification at another fidelity</h2>\n");
+        h.push_str(&verification);
     }
     if !notes.is_empty() {
         h.push_str("<div class=\"notes\"><p><b>Skipped</b></p><ul>\n");

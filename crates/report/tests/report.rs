@@ -278,6 +278,32 @@ fn report_draws_longer_simulations() {
     assert!(svg.contains("best design (2.000 mm at the end)"), "{svg}");
     assert!(svg.contains("human design (1.400 mm at the end)"));
     assert!(!svg.contains("pending"));
+    // The table, in report.html and summary.md: the distance at a third, two thirds and the end
+    // (0.2 s here), at the samples nearest those times. The flip is done by the first third.
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    let row = |design: &str, cells: &str| {
+        format!(
+            "| {} | CMA-ES (nh) | 0.6s | {design} | {cells} |",
+            run.display()
+        )
+    };
+    for (design, cells) in [
+        (
+            "best",
+            "2.000 at 0.07 s | 2.000 at 0.13 s | 2.000 at 0.20 s",
+        ),
+        (
+            "human",
+            "0.490 at 0.07 s | 0.910 at 0.13 s | 1.400 at 0.20 s",
+        ),
+    ] {
+        assert!(md.contains(&row(design, cells)), "{md}");
+    }
+    assert!(
+        html.contains("<td>human</td><td>0.490 at 0.07 s</td><td>0.910 at 0.13 s</td>"),
+        "{html}"
+    );
+    assert!(!md.contains("pending"));
     // A trajectory there that does not parse is an error naming the file.
     let bad = run.join("long-0.6s/best").join(TRAJECTORY_FILE);
     std::fs::write(&bad, "t_s,seg0_y_mm,seg0_z_mm\n0,x,1\n").unwrap();
