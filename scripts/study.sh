@@ -145,6 +145,7 @@ if $status_only; then
   cores=${workers[1]:-0}
   [ "$cores" = 0 ] && cores=$(nproc)
   awk -v design_s="${design_s:-0}" -v cores="$cores" '
+    function runs(n) { return n == 1 ? "1 run" : n " runs" }
     { study[NR] = $1; done_[NR] = $2; fin[NR] = $5; kind[NR] = $6
       if ($4 != "-") { budget[$1] = $4; kbudget[$6] = $4 }
       gens[$1] += $2; wall[$1] += $3; kgens[$6] += $2; kwall[$6] += $3 / $8
@@ -165,9 +166,9 @@ if $status_only; then
         if (u) { checks++; rounds += int((u + 1 + cores - 1) / cores) * sscale[s] }
       }
       if (own + by_kind) {
-        printf "time left: %.1f h for %d runs: %d at their studies\047 measured seconds per generation, %d at their presets\047 and algorithms\047", left / 3600, own + by_kind, own, by_kind
+        printf "time left: %.1f h for %s: %d at their studies\047 measured seconds per generation, %d at their presets\047 and algorithms\047", left / 3600, runs(own + by_kind), own, by_kind
       } else printf "time left: no estimate yet"
-      if (unknown) printf "; %d runs of a preset and algorithm with no generation done yet not counted", unknown
+      if (unknown) printf "; %s of a preset and algorithm with no generation done yet not counted", runs(unknown)
       print ""
       if (!checks) print "3D checks: none left"
       else if (design_s > 0) printf "3D checks: %.1f h for %d studies (%d s per design, %d at once)\n", rounds * design_s / 3600, checks, design_s, cores
