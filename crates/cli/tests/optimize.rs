@@ -28,6 +28,18 @@ fn tiny_run(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
     out
 }
 
+/// `simulate --design RUN/best.toml` on the built-in walker in 2D for the tiny runs' 0.01 s, into
+/// DIR/name; its summary.json.
+fn simulate_best_2d(dir: &Path, run: &Path, name: &str) -> serde_json::Value {
+    let sim = dir.join(name);
+    let best = run.join("best.toml");
+    run_ok(
+        dir,
+        &sim2d("0.01", &["--design", s(&best), "-q", "--out", s(&sim)]),
+    );
+    read_json(&sim.join("summary.json"))
+}
+
 fn read_jsonl(path: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(path)
         .unwrap()
@@ -125,21 +137,7 @@ fn cmaes_end_to_end_and_downstream_commands() {
     assert_eq!(run["dim"], 2, "{run:#}");
 
     // simulate --design best.toml reproduces the best evaluation (same scenario, same design).
-    let sim = d.path().join("sim_best");
-    run_ok(
-        d.path(),
-        &sim2d(
-            "0.01",
-            &[
-                "--design",
-                s(&out.join("best.toml")),
-                "-q",
-                "--out",
-                s(&sim),
-            ],
-        ),
-    );
-    let sum = read_json(&sim.join("summary.json"));
+    let sum = simulate_best_2d(d.path(), &out, "sim_best");
     let g = read_csv(&out.join("generations.csv"));
     let best = *g.f64s("best_so_far_mm").last().unwrap();
     let f = sum["fitness_mm"].as_f64().unwrap();
@@ -655,22 +653,8 @@ fn simulate_run_uses_the_run_scenario_and_best_design() {
     assert!(resolved.contains("dim = 2"), "{resolved}");
 
     // The built-in walker at the same dimension and duration scores the same design otherwise.
-    let plain = d.path().join("sim_plain");
-    run_ok(
-        d.path(),
-        &sim2d(
-            "0.01",
-            &[
-                "--design",
-                s(&out.join("best.toml")),
-                "-q",
-                "--out",
-                s(&plain),
-            ],
-        ),
-    );
     assert_ne!(
-        read_json(&plain.join("summary.json"))["fitness_mm"],
+        simulate_best_2d(d.path(), &out, "sim_plain")["fitness_mm"],
         sum["fitness_mm"]
     );
 
