@@ -245,3 +245,16 @@ fn measure_from_at_or_after_the_end() {
         &[&file, "fitness.measure_from_s", "0.002", "below duration_s"],
     );
 }
+
+#[test]
+fn average_window_past_the_end() {
+    // From 0.0006 s a 0.0005 s window would end after the 0.001 s run.
+    let (err, file) = simulate_file(
+        "[fitness]\nmeasure_from_s = 0.0006\naverage_over_s = 0.0005\n",
+        &[],
+    );
+    assert_contains_all(
+        &err,
+        &[&file, "fitness.average_over_s", "0.0005", "<= duration_s"],
+    );
+}

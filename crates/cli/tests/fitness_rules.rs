@@ -272,3 +272,46 @@ fn measure_from_scores_the_distance_walked_after_it() {
         "distance over the second half",
     );
 }
+
+#[test]
+fn average_over_scores_the_distance_between_window_means() {
+    // Free fall as above, unmagnetized, the trajectory recorded at every step. Averaged over
+    // 0.35 ms (500 steps), the fitness from rest is the mean of the segment's y over the last 500
+    // steps minus its rest position; from 0.7 ms it is that mean minus the mean over steps 1000
+    // to 1499. Both equal the same means of the trajectory's rows to the bit and agree with the
+    // closed form; the distance stays the instant one of the whole run.
+    let mut sets = vec![
+        "physics.gravity=[0.0, -9.81, -9.81]",
+        "fitness.backward_limit_mm=1e9",
+        "robot.remanence_t=0.0",
+        "output.record_every_steps=1",
+        "fitness.average_over_s=0.00035",
+    ];
+    let (rest, traj) = sim_with_trajectory(0.0014, &sets);
+    let y = traj.f64s("seg4_y_mm");
+    assert_eq!(y.len(), 2001, "one row per step and the start");
+    let mean = |steps: std::ops::Range<usize>| {
+        let n = steps.len() as f64;
+        steps.map(|k| y[k]).sum::<f64>() / n
+    };
+    let closed_mean = |steps: std::ops::Range<usize>| {
+        let n = steps.len() as f64;
+        -steps.map(|k| drift_mm(9.81, k as f64 * DT)).sum::<f64>() / n
+    };
+    assert_eq!(rest["termination_reason"], "completed", "{rest:#}");
+    let f = rest["fitness_mm"].as_f64().unwrap();
+    assert_eq!(f, mean(1501..2001) - y[0], "{rest:#}");
+    assert_close(f, closed_mean(1501..2001), 0.02, "mean of the last 500 steps");
+    assert_eq!(rest["distance_mm"].as_f64().unwrap(), y[2000] - y[0]);
+
+    sets.push("fitness.measure_from_s=0.0007");
+    let (later, _) = sim_with_trajectory(0.0014, &sets);
+    let f = later["fitness_mm"].as_f64().unwrap();
+    assert_eq!(f, mean(1501..2001) - mean(1000..1500), "{later:#}");
+    assert_close(
+        f,
+        closed_mean(1501..2001) - closed_mean(1000..1500),
+        0.02,
+        "between the two windows' means",
+    );
+}

@@ -409,6 +409,15 @@ pub struct FitnessConfig {
     /// field. The rules still measure from t = 0. Must be below `duration_s`.
     #[serde(default)]
     pub measure_from_s: f64,
+    /// The length of the window over which each end of the measured distance is averaged, s.
+    /// Default 0: the position at one instant, as the thesis. A walker rocks back and forth
+    /// within each field cycle, so an instant reads the cycle's phase as well as the distance;
+    /// one field period here (0.1 s at 10 Hz) scores the distance between cycle-mean positions
+    /// instead. The end is averaged over the run's last `average_over_s`, the start over the
+    /// first `average_over_s` from `measure_from_s` on, or is the rest position when that is 0.
+    /// `measure_from_s + average_over_s` must not exceed `duration_s`.
+    #[serde(default)]
+    pub average_over_s: f64,
 }
 
 fn d_backward() -> f64 {

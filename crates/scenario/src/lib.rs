@@ -438,6 +438,19 @@ impl Scenario {
                 &format!("a time >= 0 s and below duration_s ({} s)", c.duration_s),
             );
         }
+        if !(fit.average_over_s.is_finite()
+            && fit.average_over_s >= 0.0
+            && fit.measure_from_s + fit.average_over_s <= c.duration_s)
+        {
+            return bad(
+                "fitness.average_over_s",
+                fit.average_over_s.to_string(),
+                &format!(
+                    "a time >= 0 s with measure_from_s + average_over_s <= duration_s ({} s)",
+                    c.duration_s
+                ),
+            );
+        }
         if !(fit.penalty_mm_s.is_finite() && fit.penalty_mm_s <= 0.0) {
             return bad(
                 "fitness.penalty_mm_s",

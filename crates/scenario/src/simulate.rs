@@ -86,8 +86,8 @@ pub struct TrajectoryRow {
 /// The result of one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
-    /// The score: the displacement from `fitness.measure_from_s` to the end if completed,
-    /// penalty / t_stop otherwise (mm).
+    /// The score: the displacement from `fitness.measure_from_s` to the end (each end averaged
+    /// over `fitness.average_over_s` if that is set) if completed, penalty / t_stop otherwise (mm).
     pub fitness_mm: f64,
     /// Displacement along +y of the fitness segment from t = 0 to when the run ended, mm.
     pub distance_mm: f64,
@@ -193,6 +193,19 @@ impl Scenario {
         ((self.config.fitness.measure_from_s / self.dt()) - 1e-9)
             .ceil()
             .max(0.0) as u64
+    }
+
+    /// The steps each end of the measured distance is averaged over (`fitness.average_over_s`
+    /// rounded to whole steps, at least one when it is set, 0 when it is not), cut so that the
+    /// start's window ends within the run.
+    pub fn average_steps(&self) -> u64 {
+        let w = self.config.fitness.average_over_s;
+        if w > 0.0 {
+            let steps = ((w / self.dt()).round() as u64).max(1);
+            steps.min(self.total_steps() - self.measure_from_step())
+        } else {
+            0
+        }
     }
 
     /// Number of steps for the whole duration (rounded up).
@@ -332,6 +345,18 @@ impl Scenario {
         // The fitness measures from the first step at or after `fitness.measure_from_s`.
         let from_step = self.measure_from_step();
         let mut from = initial.clone();
+        // With `fitness.average_over_s`, each end is the mean of the fitness segment's y over a
+        // window of `avg` steps: the start's from `from_step` on (none from a start at rest),
+        // the end's over the last steps of the run.
+        let avg = self.average_steps();
+        let start_window = if from_step > 0 && avg > 0 {
+            from_step..from_step + avg
+        } else {
+            0..0
+        };
+        let end_window = total - avg + 1..total + 1;
+        let y_axis = axes.iter().position(|&a| a == 1).expect("y is a simulated axis");
+        let (mut start_sum, mut end_sum) = (0.0f64, 0.0f64);
         let mut trajectory = vec![TrajectoryRow {
             t_s: 0.0,
             segments_mm: initial.clone(),
@@ -364,6 +389,15 @@ impl Scenario {
             }
             if at_from {
                 from.clone_from(&last);
+            }
+            if avg > 0 && (start_window.contains(&step) || end_window.contains(&step)) {
+                let y = means.mean_along(&sim, y_axis, fit_seg);
+                if start_window.contains(&step) {
+                    start_sum += y;
+                }
+                if end_window.contains(&step) {
+                    end_sum += y;
+                }
             }
             if at_record {
                 trajectory.push(TrajectoryRow {
@@ -412,6 +446,13 @@ impl Scenario {
         let fitness_mm = if terminated_early {
             // SPEC §4: penalty / t_stop, so a robot that fails sooner scores worse.
             c.fitness.penalty_mm_s / sim.time().max(dt)
+        } else if avg > 0 {
+            let start = if start_window.is_empty() {
+                initial[fit_seg][1]
+            } else {
+                start_sum / avg as f64
+            };
+            end_sum / avg as f64 - start
         } else {
             last[fit_seg][1] - from[fit_seg][1]
         };
@@ -505,6 +546,19 @@ impl SegmentMeans {
             .zip(&self.counts)
             .map(|(s, &n)| s.map(|v| v / n.max(1.0) * 1e3))
             .collect()
+    }
+
+    /// Segment `seg`'s mean position along the simulation axis `axis`, mm: the same sum in the
+    /// same order as [`Self::compute`], for one coordinate of one segment, as the fitness
+    /// averages need it at every step of their windows.
+    fn mean_along<const D: usize>(&self, sim: &Simulation<D>, axis: usize, seg: usize) -> f64 {
+        let mut sum = 0.0f64;
+        for (x, &g) in sim.particles().x.iter().zip(&self.group) {
+            if g == seg {
+                sum += x[axis];
+            }
+        }
+        sum / self.counts[seg].max(1.0) * 1e3
     }
 }
 
