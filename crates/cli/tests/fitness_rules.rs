@@ -301,7 +301,12 @@ fn average_over_scores_the_distance_between_window_means() {
     assert_eq!(rest["termination_reason"], "completed", "{rest:#}");
     let f = rest["fitness_mm"].as_f64().unwrap();
     assert_eq!(f, mean(1501..2001) - y[0], "{rest:#}");
-    assert_close(f, closed_mean(1501..2001), 0.02, "mean of the last 500 steps");
+    assert_close(
+        f,
+        closed_mean(1501..2001),
+        0.02,
+        "mean of the last 500 steps",
+    );
     assert_eq!(rest["distance_mm"].as_f64().unwrap(), y[2000] - y[0]);
 
     sets.push("fitness.measure_from_s=0.0007");

@@ -355,7 +355,10 @@ impl Scenario {
             0..0
         };
         let end_window = total - avg + 1..total + 1;
-        let y_axis = axes.iter().position(|&a| a == 1).expect("y is a simulated axis");
+        let y_axis = axes
+            .iter()
+            .position(|&a| a == 1)
+            .expect("y is a simulated axis");
         let (mut start_sum, mut end_sum) = (0.0f64, 0.0f64);
         let mut trajectory = vec![TrajectoryRow {
             t_s: 0.0,
