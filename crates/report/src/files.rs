@@ -864,8 +864,20 @@ pub struct RunDir {
 pub struct LongSimulation {
     /// The folder's name after `long-` (`0.6s`).
     pub name: String,
-    /// `(design folder, its trajectory)`, by folder name, `human` last.
-    pub designs: Vec<(String, Trajectory)>,
+    /// The designs, by folder name, `human` last.
+    pub designs: Vec<LongDesign>,
+}
+
+/// One design folder of a [`LongSimulation`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct LongDesign {
+    /// The folder's name (`best`, `human`).
+    pub name: String,
+    /// Its `trajectory.csv`.
+    pub trajectory: Trajectory,
+    /// The period of the field it was simulated under, s, from the folder's
+    /// `scenario.resolved.toml` ([`read_field_period`]); None without one.
+    pub field_period_s: Option<f64>,
 }
 
 /// The `long-*/` folders of a run directory; a design folder without `trajectory.csv` is left out
@@ -895,10 +907,15 @@ fn read_long_simulations(run: &Path) -> Result<Vec<LongSimulation>, FileError> {
         for (design, dir) in sorted_dirs(&path)? {
             let file = dir.join(TRAJECTORY_FILE);
             if file.is_file() {
-                designs.push((design, read_trajectory(&file)?));
+                designs.push(LongDesign {
+                    name: design,
+                    trajectory: read_trajectory(&file)?,
+                    field_period_s: optional(&dir.join(SCENARIO_RESOLVED_FILE), read_field_period)?
+                        .flatten(),
+                });
             }
         }
-        designs.sort_by_key(|(d, _)| d == "human");
+        designs.sort_by_key(|d| d.name == "human");
         if !designs.is_empty() {
             out.push(LongSimulation {
                 name: name.to_string(),
@@ -1001,6 +1018,36 @@ pub fn read_run_dir(path: &Path) -> Result<RunDir, FileError> {
         long: read_long_simulations(path)?,
         floor_mm: optional(&path.join(RESOLVED_CONFIG_FILE), read_floor)?.unwrap_or(0.0),
     })
+}
+
+/// The period of the field program in a `scenario.resolved.toml`, s: 1 / |`field.frequency_hz`|
+/// for the sawtooth and rotating programs, the last of `field.times_s` for a periodic table, None
+/// for a table held after its end. The gait of a walker repeats with it.
+pub fn read_field_period(path: &Path) -> Result<Option<f64>, FileError> {
+    let text = read_text(path)?;
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| format_err(path, e.to_string()))?;
+    let field = table
+        .get("field")
+        .and_then(|f| f.as_table())
+        .ok_or_else(|| format_err(path, "no [field] table"))?;
+    let float = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+    let period = match field.get("program").and_then(|p| p.as_str()) {
+        Some("table") => match field.get("periodic").and_then(|p| p.as_bool()) {
+            Some(true) => field
+                .get("times_s")
+                .and_then(|t| t.as_array())
+                .and_then(|t| t.last())
+                .and_then(float),
+            _ => None,
+        },
+        _ => field
+            .get("frequency_hz")
+            .and_then(float)
+            .map(|f| 1.0 / f.abs()),
+    };
+    Ok(period.filter(|p| p.is_finite() && *p > 0.0))
 }
 
 /// The floor height of the scenario in a `config.resolved.toml` (keys `scenario.domain.dx_mm` and

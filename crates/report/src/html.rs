@@ -203,11 +203,10 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
     }
 }
 
-/// Header and rows of the verification table: each verified run's best design and the human
-/// design, at the search's fidelity and at the check's.
 /// One row per design of each run's `long-*/` simulations: the central segment's distance at a
 /// third, two thirds and the end of the simulation (the longest design's end), each with its
-/// time. A design that walks on gains in every third; one that stalls or only flips does not.
+/// time, and its [`plot::steady_speed`] over the last two thirds. A design that walks on gains in
+/// every third; one that stalls or only flips does not.
 fn long_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, Vec<Vec<String>>) {
     let header = vec![
         "run directory",
@@ -217,6 +216,7 @@ fn long_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, Vec<Vec<
         "at a third (mm)",
         "at two thirds (mm)",
         "at the end (mm)",
+        "speed, last two thirds (mm/s)",
     ];
     let mut rows = Vec::new();
     for (label, g) in groups {
@@ -225,15 +225,15 @@ fn long_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, Vec<Vec<
                 let t_max = long
                     .designs
                     .iter()
-                    .filter_map(|(_, t)| t.t_s.last().copied())
+                    .filter_map(|d| d.trajectory.t_s.last().copied())
                     .fold(0.0f64, f64::max);
-                for (design, t) in &long.designs {
-                    let moved = plot::central_displacement(t);
+                for d in &long.designs {
+                    let moved = plot::central_displacement(&d.trajectory);
                     let mut row = vec![
                         r.path.display().to_string(),
                         label.clone(),
                         long.name.clone(),
-                        design.clone(),
+                        d.name.clone(),
                     ];
                     let times: Vec<f64> = moved.iter().map(|m| m.0).collect();
                     for (at, k) in plot::frame_picks(&times, t_max, 3) {
@@ -242,6 +242,14 @@ fn long_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, Vec<Vec<
                             |k| format!("{:.3} at {:.2} s", moved[k].1, moved[k].0),
                         ));
                     }
+                    // The speed needs the gait's period and a design that ran to the end.
+                    let ran_to_end = moved.last().is_some_and(|m| m.0 >= t_max - 1e-9);
+                    row.push(
+                        d.field_period_s
+                            .filter(|_| ran_to_end)
+                            .and_then(|p| plot::steady_speed(&moved, p))
+                            .map_or_else(|| "–".to_string(), |v| format!("{v:.2}")),
+                    );
                     rows.push(row);
                 }
             }
@@ -250,6 +258,8 @@ fn long_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, Vec<Vec<
     (header, rows)
 }
 
+/// Header and rows of the verification table: each verified run's best design and the human
+/// design, at the search's fidelity and at the check's.
 fn verification_table(groups: &[(String, Vec<&RunDir>)]) -> (Vec<&'static str>, Vec<Vec<String>>) {
     let header = vec![
         "run directory",
@@ -767,7 +777,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
             let labels: Vec<String> = long
                 .designs
                 .iter()
-                .map(|(d, _)| match d.as_str() {
+                .map(|d| match d.name.as_str() {
                     "human" => plot::HUMAN_LABEL.to_string(),
                     "best" => "best design".to_string(),
                     other => other.to_string(),
@@ -776,7 +786,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
             let panels: Vec<(&str, &Trajectory)> = labels
                 .iter()
                 .map(String::as_str)
-                .zip(long.designs.iter().map(|(_, t)| t))
+                .zip(long.designs.iter().map(|d| &d.trajectory))
                 .collect();
             let what = format!("{} seed {}, {}", r.info.label, r.info.seed, long.name);
             let base = format!(

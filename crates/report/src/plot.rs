@@ -571,6 +571,34 @@ pub fn central_displacement(t: &Trajectory) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The walking speed over the last two thirds of `points` (t in s, y in mm), in mm/s, free of
+/// the rocking within each field cycle: the mean y over the last `period_s` minus the mean y over
+/// the `period_s` from a third of the way on, over the time between the windows' mean sample
+/// times (so that a steady walk sampled at any rate reads its own speed).
+/// For a gait that repeats with the field's period on top of a steady walk this is the walk's
+/// speed whatever phase the last sample falls on. None if the windows would overlap or hold no
+/// sample.
+pub fn steady_speed(points: &[(f64, f64)], period_s: f64) -> Option<f64> {
+    let t_end = points.last()?.0;
+    let from = t_end / 3.0;
+    if !(period_s > 0.0 && from + period_s <= t_end - period_s) {
+        return None;
+    }
+    // (mean t, mean y) of the samples in [lo, hi].
+    let mean_in = |lo: f64, hi: f64| {
+        let (st, sy, n) = points
+            .iter()
+            .filter(|p| p.0 >= lo && p.0 <= hi)
+            .fold((0.0, 0.0, 0usize), |(st, sy, n), p| {
+                (st + p.0, sy + p.1, n + 1)
+            });
+        (n > 0).then(|| (st / n as f64, sy / n as f64))
+    };
+    let start = mean_in(from, from + period_s)?;
+    let end = mean_in(t_end - period_s, t_end)?;
+    Some((end.1 - start.1) / (end.0 - start.0))
+}
+
 /// Each trajectory's [`central_displacement`] over time, one line per design (the one labelled
 /// [`HUMAN_LABEL`] in the human design's red): a design that walks climbs on, one that only
 /// flips jumps once and stays. Thesis Fig. 3.3, as a curve.
@@ -1102,7 +1130,7 @@ fn draw_filmstrip<DB: DrawingBackend>(
 
 #[cfg(test)]
 mod tests {
-    use super::{aggregate, frame_picks};
+    use super::{aggregate, frame_picks, steady_speed};
     use crate::files::GenerationRow;
 
     fn rows(n: u64, best: f64) -> Vec<GenerationRow> {
@@ -1142,5 +1170,29 @@ mod tests {
         let idx: Vec<Option<usize>> = p.iter().map(|x| x.1).collect();
         assert_eq!(idx, vec![Some(5), Some(10), None, None]);
         assert!(frame_picks(&[], 0.2, 3).iter().all(|x| x.1.is_none()));
+    }
+
+    #[test]
+    fn steady_speed_reads_the_walk_not_the_rocking_phase() {
+        // 5 mm/s with a 1.5 mm rocking at 10 Hz, sampled every 1.4 ms as a trajectory is: the
+        // last sample's phase moves the distance by up to 1.5 mm, the speed by under 2 %.
+        for phase in [0.0, 1.0, 2.0, 3.0] {
+            let points: Vec<(f64, f64)> = (0..=857)
+                .map(|k| {
+                    let t = k as f64 * 0.0014;
+                    (
+                        t,
+                        5.0 * t + 1.5 * (std::f64::consts::TAU * 10.0 * t + phase).sin(),
+                    )
+                })
+                .collect();
+            let v = steady_speed(&points, 0.1).unwrap();
+            assert!((v - 5.0).abs() < 0.1, "phase {phase}: {v} mm/s");
+        }
+        // Too short for two windows, or no period: no speed.
+        let short = [(0.0, 0.0), (0.1, 1.0), (0.2, 2.0)];
+        assert_eq!(steady_speed(&short, 0.1), None);
+        assert_eq!(steady_speed(&short, 0.0), None);
+        assert_eq!(steady_speed(&[], 0.1), None);
     }
 }

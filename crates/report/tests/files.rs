@@ -334,3 +334,26 @@ fn run_dir_reads_and_names_missing_file() {
         "{e}"
     );
 }
+
+#[test]
+fn field_period_from_a_resolved_scenario() {
+    let tmp = tempfile::tempdir().unwrap();
+    let f = tmp.path().join(SCENARIO_RESOLVED_FILE);
+    let period = |text: &str| {
+        fs::write(&f, text).unwrap();
+        read_field_period(&f)
+    };
+    let sawtooth = "[field]\nprogram = \"thesis-code\"\nfrequency_hz = 20.0\n";
+    assert_eq!(period(sawtooth).unwrap(), Some(0.05));
+    let reversed = "[field]\nprogram = \"rotating\"\nfrequency_hz = -4\nmagnitude_mt = 8.0\n";
+    assert_eq!(period(reversed).unwrap(), Some(0.25));
+    let table = "[field]\nprogram = \"table\"\ntimes_s = [0.0, 0.04]\nvalues_mt = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]]\nperiodic = true\n";
+    assert_eq!(period(table).unwrap(), Some(0.04));
+    // A table held after its end does not repeat.
+    assert_eq!(period(&table.replace("true", "false")).unwrap(), None);
+    let e = period("[robot]\nsegments = 9\n").unwrap_err().to_string();
+    assert!(
+        e.contains(SCENARIO_RESOLVED_FILE) && e.contains("[field]"),
+        "{e}"
+    );
+}

@@ -260,6 +260,13 @@ fn report_draws_longer_simulations() {
         std::fs::create_dir_all(&dir).unwrap();
         write_trajectory(&dir.join(TRAJECTORY_FILE), traj).unwrap();
     }
+    // The human design's folder says what field it ran under (a 20 Hz sawtooth, so that the
+    // 0.2 s trajectory holds the two windows of its steady speed); the best design's does not.
+    std::fs::write(
+        run.join("long-0.6s/human").join(SCENARIO_RESOLVED_FILE),
+        "[field]\nprogram = \"thesis\"\nfrequency_hz = 20.0\n",
+    )
+    .unwrap();
     // A design folder whose simulation has not written its trajectory is left out.
     std::fs::create_dir_all(run.join("long-0.6s/pending")).unwrap();
     let out = tmp.path().join("out");
@@ -279,7 +286,8 @@ fn report_draws_longer_simulations() {
     assert!(svg.contains("human design (1.400 mm at the end)"));
     assert!(!svg.contains("pending"));
     // The table, in report.html and summary.md: the distance at a third, two thirds and the end
-    // (0.2 s here), at the samples nearest those times. The flip is done by the first third.
+    // (0.2 s here), at the samples nearest those times, and the steady speed where the field's
+    // period is known: the human design's 0.7 × 10 mm/s. The flip is done by the first third.
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     let row = |design: &str, cells: &str| {
         format!(
@@ -290,11 +298,11 @@ fn report_draws_longer_simulations() {
     for (design, cells) in [
         (
             "best",
-            "2.000 at 0.07 s | 2.000 at 0.13 s | 2.000 at 0.20 s",
+            "2.000 at 0.07 s | 2.000 at 0.13 s | 2.000 at 0.20 s | –",
         ),
         (
             "human",
-            "0.490 at 0.07 s | 0.910 at 0.13 s | 1.400 at 0.20 s",
+            "0.490 at 0.07 s | 0.910 at 0.13 s | 1.400 at 0.20 s | 7.00",
         ),
     ] {
         assert!(md.contains(&row(design, cells)), "{md}");
