@@ -75,8 +75,9 @@ for s in 1 2 3; do runs+=("cmaes-human-start/seed$s|--preset thesis --seed $s --
 for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set scenario.field.frequency_hz=20|CMA-ES (thesis, 20 Hz)"); done
 # Beyond the thesis: steady walking. The thesis preset's evolved walkers stall after four or five
 # cycles (results/long-1.2s/); scored over cycles 3 to 6 (three times the cost per evaluation),
-# does the search find one that walks on?
-runs+=("cmaes-steady/seed1|--preset thesis --seed 1 --set scenario.duration_s=0.6 --set scenario.fitness.measure_from_s=0.2|CMA-ES (thesis, scored over cycles 3-6)")
+# from the mean position over cycle 3 to that over cycle 6 so that the rocking within a cycle does
+# not count, does the search find one that walks on?
+runs+=("cmaes-steady/seed1|--preset thesis --seed 1 --set scenario.duration_s=0.6 --set scenario.fitness.measure_from_s=0.2 --set scenario.fitness.average_over_s=0.1|CMA-ES (thesis, scored over cycles 3-6)")
 # setting NAME ARGS: a run's NAME, from `--NAME VALUE` in its arguments, else from `NAME = "VALUE"`
 # in the experiment file they start with; empty when neither gives it.
 setting() {
