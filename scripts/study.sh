@@ -23,7 +23,9 @@
 # verify/, and the no-height-rule seed's best is simulated for 0.6 s; a study finished by an earlier
 # call and not yet verified is verified before this call's first run; at the end, every finished
 # run not yet verified is (a study only partly run included). These steps are not cut by
-# MAX_WALL_S, so they only start while at least 30 minutes of it are left.
+# MAX_WALL_S, so they only start while at least 30 minutes of it are left. Then (and at the end)
+# scripts/walks-on.sh simulates each complete study's winner and the human design for 1.2 s
+# (about 40 s per study; it starts while at least 5 minutes are left).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 list_only=false
@@ -211,6 +213,12 @@ long_no_height() {
       --animate 5 --out "$nh/long-0.6s/${d%%:*}" -q || true
   done
 }
+# Each complete study's winner and the human design past the fitness window (scripts/walks-on.sh:
+# RUN/long-1.2s/ and results/long-1.2s/studies.csv); a study already done there costs nothing.
+walks_on() {
+  [ "$max_wall" = 0 ] || [ "$(time_left)" -ge 300 ] || { echo "wall limit: the 1.2 s simulations wait"; return 0; }
+  MAGEVO_BIN="$bin" MAGEVO_RESULTS="$results" scripts/walks-on.sh > /dev/null || true
+}
 # verify_study STUDY all|finished: verify in 3D the finished seeds of STUDY that have no verify/
 # yet, in one batch; with `all`, only once every seed of the study in the list is finished; with
 # `finished`, unless a seed still runs elsewhere (whoever finishes it checks the study).
@@ -283,6 +291,7 @@ work() {
       # (waiting a little for the lock: another job's check that finds nothing to do is quick).
       with_lock 10 "$results/$study/verify" verify_study "$study" all || true
       if [ "$study" = cmaes-no-height ]; then with_lock 10 "$nh/long-0.6s" long_no_height || true; fi
+      with_lock 60 "$results/long-1.2s/walks-on" walks_on || true
     done
     $took || return 0
   done
@@ -305,3 +314,4 @@ for study in $(for entry in "${runs[@]}"; do d=${entry%%|*}; echo "${d%/*}"; don
   [ -d "$results/$study" ] || continue
   with_lock 10 "$results/$study/verify" verify_study "$study" finished || true
 done
+with_lock 60 "$results/long-1.2s/walks-on" walks_on || true

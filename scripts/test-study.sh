@@ -74,6 +74,7 @@ case $cmd in
     sleep "${FAKE_SLEEP:-0}"
     mkdir -p "$out"
     echo '{"status": "finished"}' > "$out/run.json"
+    echo 'fitness_mm = 1.5' > "$out/best.toml"
     # After the run FAKE_AFTER, the job elsewhere that holds FAKE_LET_GO lets go of it.
     if [ -n "${FAKE_AFTER:-}" ] && [[ "$out" == *"$FAKE_AFTER" ]]; then
       touch "$FAKE_LET_GO.release"
@@ -101,10 +102,19 @@ study() { # study NAME MAX_WALL FILTER: run study.sh on a fresh folder $tmp/NAME
   : > "$tmp/$1.log"
   MAGEVO_RESULTS="$r" MAGEVO_BIN="$fake" FAKE_LOG="$tmp/$1.log" scripts/study.sh "$2" "$3" > "$tmp/$1.out"
 }
-expect_log() { # expect_log NAME EXPECTED: the calls, one per line, in order
-  [ "$(cat "$tmp/$1.log")" = "$2" ] || fail "study $1 called:"$'\n'"$(cat "$tmp/$1.log")"$'\n'"expected:"$'\n'"$2"
+# expect_log NAME EXPECTED: the calls, one per line, in order, but for scripts/walks-on.sh's
+# (`simulate --run`), whose two simulations run side by side; expect_all NAME EXPECTED: every
+# call; walks_on_log NAME: walks-on's, sorted.
+expect_log() {
+  local calls
+  calls=$(grep -v '^simulate --run ' "$tmp/$1.log" || true)
+  [ "$calls" = "$2" ] || fail "study $1 called:"$'\n'"$(cat "$tmp/$1.log")"$'\n'"expected:"$'\n'"$2"
 }
-finished() { mkdir -p "$tmp/$1"; echo '{"status": "finished"}' > "$tmp/$1/run.json"; }
+expect_all() {
+  [ "$(cat "$tmp/$1.log")" = "$2" ] || fail "$1 called:"$'\n'"$(cat "$tmp/$1.log")"$'\n'"expected:"$'\n'"$2"
+}
+walks_on_log() { grep '^simulate --run ' "$tmp/$1.log" | sort || true; }
+finished() { mkdir -p "$tmp/$1"; echo '{"status": "finished"}' > "$tmp/$1/run.json"; echo 'fitness_mm = 1.5' > "$tmp/$1/best.toml"; }
 
 # Three studies; cmaes-thesis seeds 1-4 and ga-thesis seed 1 finished, cmaes-thesis seed 5 resumable.
 for s in 1 2 3 4; do finished a/cmaes-thesis/seed$s; done
@@ -113,8 +123,9 @@ mkdir -p "$tmp/a/cmaes-thesis/seed5" && echo '{}' > "$tmp/a/cmaes-thesis/seed5/c
 study a 0 thesis/
 seeds() { local s out=""; for s in 1 2 3 4 5; do out+=" R/$1/seed$s"; done; echo "${out# }"; }
 started() { echo "optimize $2 --out R/$1 -q"; }
-# Only the three studies run have folders (no empty ones for the others' locks).
-[ "$(cd "$tmp/a" && ls)" = "$(printf 'cmaes-restart-thesis\ncmaes-thesis\nga-thesis')" ] ||
+# Only the three studies run have folders (no empty ones for the others' locks), and the table of
+# their winners' 1.2 s simulations.
+[ "$(cd "$tmp/a" && ls)" = "$(printf 'cmaes-restart-thesis\ncmaes-thesis\nga-thesis\nlong-1.2s')" ] ||
   fail "study a made the folders: $(ls "$tmp/a")"
 expect_log a "optimize --out R/cmaes-thesis/seed5 --resume -q
 verify $(seeds cmaes-thesis) --dim 3 --top 1
@@ -122,6 +133,13 @@ $(for s in 2 3 4 5; do started ga-thesis/seed$s "--preset thesis --algorithm ga 
 verify $(seeds ga-thesis) --dim 3 --top 1
 $(for s in 1 2 3 4 5; do started cmaes-restart-thesis/seed$s "--preset thesis --seed $s --set restart.strategy=target --set restart.target=0.5 --set restart.by_generation=20"; done)
 verify $(seeds cmaes-restart-thesis) --dim 3 --top 1"
+# Each study, once complete, has its winner (seed 1: every fake best is 1.5 mm) and the human
+# design simulated for 1.2 s by scripts/walks-on.sh, once.
+long() { echo "simulate --run R/$1 $2--dim 2 --duration 1.2 --set fitness.height_rule.rule=none --out R/$1/long-1.2s/$3 -q"; }
+[ "$(walks_on_log a)" = "$(for st in cmaes-restart-thesis cmaes-thesis ga-thesis; do
+  long "$st/seed1" "" best; long "$st/seed1" "--design human " human; done | sort)" ] ||
+  fail "study a simulated for 1.2 s:"$'\n'"$(walks_on_log a)"
+[ "$(wc -l < "$tmp/a/long-1.2s/studies.csv")" = 4 ] || fail "studies.csv: $(cat "$tmp/a/long-1.2s/studies.csv")"
 
 # The no-height seed: verified, then its best and the human design simulated for 0.6 s.
 study b 0 no-height
@@ -136,6 +154,10 @@ study c 600 cmaes-direction/seed1
 grep -q "^optimize .*--out R/cmaes-direction/seed1 -q --max-wall [0-9]*$" "$tmp/c.log" ||
   fail "study c called: $(cat "$tmp/c.log")"
 [ "$(wc -l < "$tmp/c.log")" = 1 ] || fail "study c verified with little time left: $(cat "$tmp/c.log")"
+# Under five minutes left, the 1.2 s simulations of a study just completed wait too.
+study c2 200 no-height
+[ "$(grep -c '^simulate' "$tmp/c2.log")" = 0 ] || fail "study c2 simulated with little time left: $(cat "$tmp/c2.log")"
+grep -qxF "wall limit: the 1.2 s simulations wait" "$tmp/c2.out" || fail "study c2 said: $(cat "$tmp/c2.out")"
 
 # Two jobs at once, three cores each: every run exactly once, with --workers 3, and each study
 # verified once, after all five of its seeds.
@@ -147,7 +169,7 @@ outs=$(grep '^optimize' "$tmp/d.log" | grep -o -- '--out [^ ]*' | sort)
 for st in cmaes-thesis ga-thesis cmaes-restart-thesis; do
   v=$(grep -n "^verify $(seeds $st) --dim 3 --top 1 --workers 3$" "$tmp/d.log" | cut -d: -f1)
   [ "$(wc -w <<< "$v")" = 1 ] || fail "$st verified ${v:-never}: $(cat "$tmp/d.log")"
-  last=$(grep -n -- "--out R/$st/seed" "$tmp/d.log" | tail -n 1 | cut -d: -f1)
+  last=$(grep -n -- "^optimize .*--out R/$st/seed" "$tmp/d.log" | tail -n 1 | cut -d: -f1)
   [ "$v" -gt "$last" ] || fail "$st verified before its last seed: $(cat "$tmp/d.log")"
 done
 
@@ -239,10 +261,9 @@ best_of() { # best_of STUDY F1 F2 F3: three finished seeds with these fitnesses
 best_of cmaes-direction 1.0 3.5 2.0
 best_of cmaes-levels 2.5 -3.0 0.5
 for s in 1 2 3 4; do finished w/cmaes-thesis/seed$s; echo "fitness_mm = 9.0" > "$tmp/w/cmaes-thesis/seed$s/best.toml"; done
-long() { echo "simulate --run R/$1 $2--dim 2 --duration 1.2 --set fitness.height_rule.rule=none --out R/$1/long-1.2s/$3 -q"; }
 status=0; walks_on w1 FAKE_FAIL=cmaes-levels/seed1/long-1.2s/human || status=$?
 [ "$status" = 1 ] || fail "walks-on with a failed simulation gave status $status: $(cat "$tmp/w1.out")"
-expect_log w1 "$(for r in cmaes-direction/seed2 cmaes-levels/seed1; do
+expect_all w1 "$(for r in cmaes-direction/seed2 cmaes-levels/seed1; do
   long $r "" best; long $r "--design human " human; done | sort)"
 grep -qxF "skip   cmaes-thesis: not every seed has finished" "$tmp/w1.out" || fail "walks-on said: $(cat "$tmp/w1.out")"
 grep -qxF "failed $tmp/w/cmaes-levels/seed1/long-1.2s/human: no trajectory written" "$tmp/w1.out" ||
@@ -251,7 +272,7 @@ header="study,run,best_mm_0.2s,best_mm_0.6s,best_mm_1.2s,human_mm_0.2s,human_mm_
 [ "$(cat "$tmp/w/long-1.2s/studies.csv")" = "$header
 cmaes-direction,seed2,2.000,6.000,12.000,0.200,0.600,1.200" ] || fail "studies.csv: $(cat "$tmp/w/long-1.2s/studies.csv")"
 walks_on w2 || fail "walks-on again: $(cat "$tmp/w2.out")"
-expect_log w2 "$(long cmaes-levels/seed1 "--design human " human)"
+expect_all w2 "$(long cmaes-levels/seed1 "--design human " human)"
 [ "$(tail -n 1 "$tmp/w/long-1.2s/studies.csv")" = "cmaes-levels,seed1,2.000,6.000,12.000,0.200,0.600,1.200" ] ||
   fail "studies.csv: $(cat "$tmp/w/long-1.2s/studies.csv")"
 

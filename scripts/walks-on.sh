@@ -4,7 +4,7 @@
 # best.toml) and the human design are simulated in that run's own scenario (`simulate --run`), in
 # 2D for 1.2 s (twelve cycles of the 10 Hz field) without the height rule, into
 # RUN/long-1.2s/best and RUN/long-1.2s/human; the report draws them under "Longer simulations".
-# Simulations already there are kept. Then results/long-1.2s/studies.csv gets one row per study:
+# Simulations already there are kept. scripts/study.sh calls it after each run it takes and at its end. Then results/long-1.2s/studies.csv gets one row per study:
 # the central segment's distance at 0.2, 0.6 and 1.2 s for its best design and the human design.
 #
 #   scripts/walks-on.sh      (MAGEVO_BIN: the binary, default target/release/magevo;
