@@ -413,9 +413,19 @@ fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)
         }
     }
     markdown_table(&mut m, verification_table(groups), 3);
-    markdown_table(&mut m, long_table(groups), 4);
+    let long = long_table(groups);
+    if !long.1.is_empty() {
+        let _ = writeln!(m, "\n{LONG_SPEED_NOTE}");
+    }
+    markdown_table(&mut m, long, 4);
     m
 }
+
+/// What the longer simulations' speed column is, under their table.
+const LONG_SPEED_NOTE: &str = "Speed: the change of the central segment's mean position over one \
+    field cycle, from the cycle that starts a third of the way through to the last one, over the \
+    time between them, so that where the strip is in its rocking at the end does not count; – \
+    where the field's period is not known or the design stopped early.";
 
 /// Appends a table of [`verification_table`]'s or [`long_table`]'s shape, its first
 /// `text_columns` left-aligned and the rest (numbers) right-aligned; nothing without rows.
@@ -770,7 +780,14 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
     let mut sec = Section {
         title: "Longer simulations".into(),
         figures: vec![],
-        html: html_table(long_table(&groups)),
+        html: {
+            let table = html_table(long_table(&groups));
+            if table.is_empty() {
+                table
+            } else {
+                format!("<p>{}</p>\n{table}", esc(LONG_SPEED_NOTE))
+            }
+        },
     };
     for r in &runs {
         for long in &r.long {

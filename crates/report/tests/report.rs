@@ -312,6 +312,9 @@ fn report_draws_longer_simulations() {
         "{html}"
     );
     assert!(!md.contains("pending"));
+    for text in [&md, &html] {
+        assert!(text.contains("Speed: the change of the central segment's mean position"));
+    }
     // A trajectory there that does not parse is an error naming the file.
     let bad = run.join("long-0.6s/best").join(TRAJECTORY_FILE);
     std::fs::write(&bad, "t_s,seg0_y_mm,seg0_z_mm\n0,x,1\n").unwrap();
