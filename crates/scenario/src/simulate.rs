@@ -359,6 +359,12 @@ impl Scenario {
             .iter()
             .position(|&a| a == 1)
             .expect("y is a simulated axis");
+        // The fitness segment's particles, once, so that each averaged step sums only those.
+        let fit_particles = if avg > 0 {
+            means.members(fit_seg)
+        } else {
+            Vec::new()
+        };
         let (mut start_sum, mut end_sum) = (0.0f64, 0.0f64);
         let mut trajectory = vec![TrajectoryRow {
             t_s: 0.0,
@@ -394,7 +400,7 @@ impl Scenario {
                 from.clone_from(&last);
             }
             if avg > 0 && (start_window.contains(&step) || end_window.contains(&step)) {
-                let y = means.mean_along(&sim, y_axis, fit_seg);
+                let y = means.mean_along(&sim, y_axis, fit_seg, &fit_particles);
                 if start_window.contains(&step) {
                     start_sum += y;
                 }
@@ -551,16 +557,25 @@ impl SegmentMeans {
             .collect()
     }
 
-    /// Segment `seg`'s mean position along the simulation axis `axis`, mm: the same sum in the
-    /// same order as [`Self::compute`], for one coordinate of one segment, as the fitness
-    /// averages need it at every step of their windows.
-    fn mean_along<const D: usize>(&self, sim: &Simulation<D>, axis: usize, seg: usize) -> f64 {
-        let mut sum = 0.0f64;
-        for (x, &g) in sim.particles().x.iter().zip(&self.group) {
-            if g == seg {
-                sum += x[axis];
-            }
-        }
+    /// The particles of segment `seg`, in particle order.
+    fn members(&self, seg: usize) -> Vec<usize> {
+        (0..self.group.len())
+            .filter(|&i| self.group[i] == seg)
+            .collect()
+    }
+
+    /// Segment `seg`'s mean position along the simulation axis `axis`, mm, over its `members`:
+    /// the same sum in the same order as [`Self::compute`], for one coordinate of one segment,
+    /// as the fitness averages need it at every step of their windows.
+    fn mean_along<const D: usize>(
+        &self,
+        sim: &Simulation<D>,
+        axis: usize,
+        seg: usize,
+        members: &[usize],
+    ) -> f64 {
+        let x = &sim.particles().x;
+        let sum: f64 = members.iter().fold(0.0, |s, &i| s + x[i][axis]);
         sum / self.counts[seg].max(1.0) * 1e3
     }
 }
