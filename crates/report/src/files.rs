@@ -1020,14 +1020,18 @@ pub fn read_run_dir(path: &Path) -> Result<RunDir, FileError> {
     })
 }
 
+/// A TOML file as a table; a parse error names the file.
+fn read_toml_table(path: &Path) -> Result<toml::Table, FileError> {
+    read_text(path)?
+        .parse()
+        .map_err(|e: toml::de::Error| format_err(path, e.to_string()))
+}
+
 /// The period of the field program in a `scenario.resolved.toml`, s: 1 / |`field.frequency_hz`|
 /// for the sawtooth and rotating programs, the last of `field.times_s` for a periodic table, None
 /// for a table held after its end. The gait of a walker repeats with it.
 pub fn read_field_period(path: &Path) -> Result<Option<f64>, FileError> {
-    let text = read_text(path)?;
-    let table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| format_err(path, e.to_string()))?;
+    let table = read_toml_table(path)?;
     let field = table
         .get("field")
         .and_then(|f| f.as_table())
@@ -1053,10 +1057,7 @@ pub fn read_field_period(path: &Path) -> Result<Option<f64>, FileError> {
 /// The floor height of the scenario in a `config.resolved.toml` (keys `scenario.domain.dx_mm` and
 /// `scenario.boundary.low_layers`, both written by every resolved experiment).
 fn read_floor(path: &Path) -> Result<f64, FileError> {
-    let text = read_text(path)?;
-    let table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| format_err(path, e.to_string()))?;
+    let table = read_toml_table(path)?;
     let get = |section: &str, key: &str| {
         table
             .get("scenario")
