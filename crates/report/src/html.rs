@@ -43,6 +43,10 @@ pub struct GroupSummary {
     pub best_seed: Option<u64>,
     /// Mean over seeds of best-so-far at each seed's last generation (mm).
     pub mean_last_best_mm: Option<f64>,
+    /// The same mean over the finished seeds only; `None` when every seed or none is finished.
+    /// An unfinished seed's best so far is only a lower bound on its final best, so this is the
+    /// number to set beside a study whose seeds all ran to the end.
+    pub mean_finished_best_mm: Option<f64>,
     pub human_mm: Option<f64>,
     /// 100 × best / human.
     pub best_over_human_pct: Option<f64>,
@@ -167,8 +171,18 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
         .iter()
         .filter_map(|r| last_best(&r.generations))
         .collect();
-    let mean_last_best_mm =
-        (!lasts.is_empty()).then(|| lasts.iter().sum::<f64>() / lasts.len() as f64);
+    let mean_last_best_mm = mean(&lasts);
+    let finished = runs.iter().filter(|r| r.info.status == "finished").count();
+    let mean_finished_best_mm = if finished == runs.len() {
+        None
+    } else {
+        let done: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.info.status == "finished")
+            .filter_map(|r| last_best(&r.generations))
+            .collect();
+        mean(&done)
+    };
     let worst_last_best_mm = lasts.iter().copied().reduce(f64::min);
     let seeds_beating_human = runs
         .iter()
@@ -182,10 +196,11 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
         label: label.to_string(),
         runs: runs.iter().map(|r| r.path.clone()).collect(),
         seeds: runs.iter().map(|r| r.info.seed).collect(),
-        finished: runs.iter().filter(|r| r.info.status == "finished").count(),
+        finished,
         best_mm: best.map(|b| b.0),
         best_seed: best.map(|b| b.1),
         mean_last_best_mm,
+        mean_finished_best_mm,
         human_mm,
         best_over_human_pct: match (best, human_mm) {
             (Some((b, _)), Some(h)) if h != 0.0 => Some(100.0 * b / h),
@@ -333,6 +348,20 @@ fn checked(row: Option<&VerifiedRow>) -> String {
     }
 }
 
+/// The arithmetic mean, `None` for no values.
+fn mean(values: &[f64]) -> Option<f64> {
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
+
+/// The mean of best, and beside it the finished seeds' mean while some are unfinished:
+/// "3.861 (finished: 4.147)".
+fn mean_cell(sum: &GroupSummary) -> String {
+    match sum.mean_finished_best_mm {
+        Some(f) => format!("{} (finished: {})", mm(sum.mean_last_best_mm), mm(Some(f))),
+        None => mm(sum.mean_last_best_mm),
+    }
+}
+
 /// The number of seeds, with how many are finished when not all are: "5" or "5 (4 finished)".
 fn seed_count(sum: &GroupSummary) -> String {
     if sum.finished == sum.seeds.len() {
@@ -369,7 +398,7 @@ fn summary_markdown(summaries: &[GroupSummary], groups: &[(String, Vec<&RunDir>)
             seed_count(sum),
             mm(sum.best_mm),
             sum.best_seed.map_or("–".into(), |s| s.to_string()),
-            mm(sum.mean_last_best_mm),
+            mean_cell(sum),
             mm(sum.worst_last_best_mm),
             mm(sum.human_mm),
             sum.best_over_human_pct
@@ -869,7 +898,7 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
             esc(&seeds.join(", ")),
             mm(sum.best_mm),
             sum.best_seed.map(|s| s.to_string()).unwrap_or_else(|| "–".into()),
-            mm(sum.mean_last_best_mm),
+            mean_cell(sum),
             mm(sum.worst_last_best_mm),
             mm(sum.human_mm),
             sum.best_over_human_pct

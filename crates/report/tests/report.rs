@@ -161,6 +161,15 @@ fn report_from_two_groups() {
         "| CMA-ES (thesis) | 2 (1 finished) | {:.3} | 1 |",
         g.best_mm.unwrap()
     )));
+    // The mean of best counts cma2's best so far; beside it, the mean of the finished cma1 alone.
+    let cma1_last = g.best_mm.unwrap();
+    assert_eq!(g.mean_finished_best_mm, Some(cma1_last));
+    assert!(g.mean_last_best_mm.unwrap() < cma1_last);
+    let mean_cell = format!(
+        "| {:.3} (finished: {cma1_last:.3}) |",
+        g.mean_last_best_mm.unwrap()
+    );
+    assert!(md.contains(&mean_cell), "{md}");
     // cma2 is unfinished, so the count is one so far.
     assert!(md.contains("| 2 of 2 so far |"), "{md}");
     // The verification row: a null (non-finite) fitness is shown as a dash, not as garbage; a
@@ -203,6 +212,8 @@ fn report_from_two_groups() {
         .find(|l| l.starts_with("| GA (thesis) | 1 |"))
         .unwrap();
     assert!(ga.contains(" of 1 |") && !ga.contains("so far"), "{ga}");
+    assert!(!ga.contains("finished:"), "{ga}");
+    assert_eq!(s.groups[1].mean_finished_best_mm, None);
     for f in &s.figures {
         assert!(f.png.starts_with(&out) && f.png.exists() && f.svg.exists());
     }
