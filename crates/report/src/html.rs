@@ -48,7 +48,8 @@ pub struct GroupSummary {
     /// number to set beside a study whose seeds all ran to the end.
     pub mean_finished_best_mm: Option<f64>,
     pub human_mm: Option<f64>,
-    /// 100 × best / human.
+    /// 100 × best / human; `None` unless the human design's score is positive (in a scenario
+    /// where it is penalised, a 20 Hz field say, the ratio would be a negative percentage).
     pub best_over_human_pct: Option<f64>,
     /// Seeds whose best so far beats the human design (as the thesis counts "4 of 5 seeds"); an
     /// unfinished seed counts once it has.
@@ -202,8 +203,9 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
         mean_last_best_mm,
         mean_finished_best_mm,
         human_mm,
+        // A ratio to a penalised (negative) or zero human score means nothing, so none is given.
         best_over_human_pct: match (best, human_mm) {
-            (Some((b, _)), Some(h)) if h != 0.0 => Some(100.0 * b / h),
+            (Some((b, _)), Some(h)) if h > 0.0 => Some(100.0 * b / h),
             _ => None,
         },
         seeds_beating_human,

@@ -214,6 +214,14 @@ fn report_from_two_groups() {
     assert!(ga.contains(" of 1 |") && !ga.contains("so far"), "{ga}");
     assert!(!ga.contains("finished:"), "{ga}");
     assert_eq!(s.groups[1].mean_finished_best_mm, None);
+    // Regression: against a penalised human design the ratio was a negative percentage.
+    let ga2 = &runs[3];
+    let mut info = read_run_info(&ga2.join(RUN_INFO_FILE)).unwrap();
+    info.human_mm = Some(-27.47);
+    write_run_info(&ga2.join(RUN_INFO_FILE), &info).unwrap();
+    let s2 = build_report(std::slice::from_ref(ga2), &root.join("report-penalised")).unwrap();
+    assert_eq!(s2.groups[0].human_mm, Some(-27.47));
+    assert_eq!(s2.groups[0].best_over_human_pct, None);
     for f in &s.figures {
         assert!(f.png.starts_with(&out) && f.png.exists() && f.svg.exists());
     }
