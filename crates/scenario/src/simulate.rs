@@ -400,7 +400,7 @@ impl Scenario {
                 from.clone_from(&last);
             }
             if avg > 0 && (start_window.contains(&step) || end_window.contains(&step)) {
-                let y = means.mean_along(&sim, y_axis, fit_seg, &fit_particles);
+                let y = SegmentMeans::mean_along(&sim, y_axis, &fit_particles);
                 if start_window.contains(&step) {
                     start_sum += y;
                 }
@@ -564,19 +564,13 @@ impl SegmentMeans {
             .collect()
     }
 
-    /// Segment `seg`'s mean position along the simulation axis `axis`, mm, over its `members`:
-    /// the same sum in the same order as [`Self::compute`], for one coordinate of one segment,
-    /// as the fitness averages need it at every step of their windows.
-    fn mean_along<const D: usize>(
-        &self,
-        sim: &Simulation<D>,
-        axis: usize,
-        seg: usize,
-        members: &[usize],
-    ) -> f64 {
+    /// The mean position of a segment's `members` (from [`Self::members`]) along the simulation
+    /// axis `axis`, mm: the same sum in the same order as [`Self::compute`], for one coordinate
+    /// of one segment, as the fitness averages need it at every step of their windows.
+    fn mean_along<const D: usize>(sim: &Simulation<D>, axis: usize, members: &[usize]) -> f64 {
         let x = &sim.particles().x;
         let sum: f64 = members.iter().fold(0.0, |s, &i| s + x[i][axis]);
-        sum / self.counts[seg].max(1.0) * 1e3
+        sum / (members.len() as f64).max(1.0) * 1e3
     }
 }
 
