@@ -173,13 +173,16 @@ fn summarize(label: &str, runs: &[&RunDir], global_human: Option<f64>) -> GroupS
         .filter_map(|r| last_best(&r.generations))
         .collect();
     let mean_last_best_mm = mean(&lasts);
-    let finished = runs.iter().filter(|r| r.info.status == "finished").count();
+    let finished_runs: Vec<&&RunDir> = runs
+        .iter()
+        .filter(|r| r.info.status == "finished")
+        .collect();
+    let finished = finished_runs.len();
     let mean_finished_best_mm = if finished == runs.len() {
         None
     } else {
-        let done: Vec<f64> = runs
+        let done: Vec<f64> = finished_runs
             .iter()
-            .filter(|r| r.info.status == "finished")
             .filter_map(|r| last_best(&r.generations))
             .collect();
         mean(&done)
