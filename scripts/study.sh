@@ -23,7 +23,9 @@
 # verify/, and the no-height-rule seed's best is simulated for 0.6 s; a study finished by an earlier
 # call and not yet verified is verified before this call's first run; at the end, every finished
 # run not yet verified is (a study only partly run included). These steps are not cut by
-# MAX_WALL_S, so they only start while at least 30 minutes of it are left. Then (and at the end)
+# MAX_WALL_S, so they only start while the time left holds them: a 3D check, at the measured seconds
+# per design of the checks before it, with a quarter more (half an hour before any is measured);
+# the 0.6 s re-simulation, 10 minutes. Then (and at the end)
 # scripts/walks-on.sh simulates each complete study's winner and the human design for 1.2 s
 # (about 40 s per study; it starts while at least 5 minutes are left).
 set -euo pipefail
@@ -54,8 +56,27 @@ finished() { grep -q '"status": "finished"' "$1/run.json" 2>/dev/null; }
 held() { [ -e "$1.lock" ] && ! flock -n "$1.lock" true; }
 start=$(date +%s)
 time_left() { echo $(( max_wall - ($(date +%s) - start) )); }
-# The steps after the runs cannot be cut short: start them only with half an hour left.
-room_for_more() { [ "$max_wall" = 0 ] || [ "$(time_left)" -ge 1800 ]; }
+# room_for_more SECONDS: a step after the runs, which cannot be cut short, taking about SECONDS,
+# fits in the time left.
+room_for_more() { [ "$max_wall" = 0 ] || [ "$(time_left)" -ge "$1" ]; }
+# design_seconds: the mean wall time of one design in the 3D checks already in the results folder
+# (nothing before the first check).
+design_seconds() {
+  cat "$results"/*/*/verify/verify.json 2>/dev/null | grep -o '"wall_s": [0-9.]*' \
+    | awk '{ s += $2; n++ } END { if (n) printf "%.0f", s / n }'
+}
+# sim_scale ARGS: a run's simulated time over the presets' 0.2 s, from `duration_s=` in its
+# arguments (a run's cost is in proportion to it).
+sim_scale() {
+  if [[ "$1" =~ duration_s=([0-9.]+) ]]; then
+    awk -v d="${BASH_REMATCH[1]}" 'BEGIN { print d / 0.2 }'
+  else
+    echo 1
+  fi
+}
+# The simulations a run or a check runs at once.
+cores=${workers[1]:-0}
+[ "$cores" = 0 ] && cores=$(nproc)
 restart=(--set restart.strategy=target --set restart.target=0.5 --set restart.by_generation=20)
 runs=()
 for s in 1 2 3 4 5; do runs+=("cmaes-thesis/seed$s|--preset thesis --seed $s"); done
@@ -106,8 +127,7 @@ if $status_only; then
     algorithm=$(setting algorithm "$args")
     kind=${preset:-default}/${algorithm:-cmaes}
     # And the simulated time: a run that changes the presets' 0.2 s costs in proportion.
-    scale=1
-    [[ "$args" =~ duration_s=([0-9.]+) ]] && scale=$(awk -v d="${BASH_REMATCH[1]}" 'BEGIN { print d / 0.2 }')
+    scale=$(sim_scale "$args")
     verified=0
     [ -f "$dir/verify/verify.json" ] && verified=1
     if [ ! -f "$dir/generations.csv" ]; then
@@ -143,10 +163,7 @@ if $status_only; then
   # runs and the human design in one batch, as many at once as a run has cores, each at the mean
   # seconds per design of the checks already in the results folder, in proportion to the study's
   # simulated time.
-  design_s=$(cat "$results"/*/*/verify/verify.json 2>/dev/null | grep -o '"wall_s": [0-9.]*' \
-    | awk '{ s += $2; n++ } END { if (n) printf "%.0f", s / n }')
-  cores=${workers[1]:-0}
-  [ "$cores" = 0 ] && cores=$(nproc)
+  design_s=$(design_seconds)
   awk -v design_s="${design_s:-0}" -v cores="$cores" '
     function runs(n) { return n == 1 ? "1 run" : n " runs" }
     { study[NR] = $1; done_[NR] = $2; fin[NR] = $5; kind[NR] = $6
@@ -207,7 +224,7 @@ nh=$results/cmaes-no-height/seed1
 long_no_height() {
   finished "$nh" || return 0
   [ -f "$nh/long-0.6s/best/summary.json" ] && return 0
-  room_for_more || { echo "wall limit: the 0.6 s re-simulation waits"; return 0; }
+  room_for_more 600 || { echo "wall limit: the 0.6 s re-simulation waits"; return 0; }
   for d in "best:$nh/best.toml" "human:human"; do
     "$bin" simulate --design "${d#*:}" --dim 2 --duration 0.6 --set fitness.height_rule.rule=none \
       --animate 5 --out "$nh/long-0.6s/${d%%:*}" -q || true
@@ -223,10 +240,11 @@ walks_on() {
 # yet, in one batch; with `all`, only once every seed of the study in the list is finished; with
 # `finished`, unless a seed still runs elsewhere (whoever finishes it checks the study).
 verify_study() {
-  local study=$1 need=$2 todo=() entry dir
+  local study=$1 need=$2 todo=() entry dir scale=1 design_s need_s=1800
   for entry in "${runs[@]}"; do
     [[ "${entry%%|*}" == "$study"/* ]] || continue
     dir="$results/${entry%%|*}"
+    scale=$(sim_scale "$entry")
     if finished "$dir"; then
       [ -f "$dir/verify/verify.json" ] || todo+=("$dir")
     elif [ "$need" = all ] || held "$dir"; then
@@ -234,7 +252,11 @@ verify_study() {
     fi
   done
   [ ${#todo[@]} -eq 0 ] && return 0
-  room_for_more || { echo "wall limit: the 3D check of $study waits"; return 0; }
+  # The check's designs and the human design, as many at once as a run has cores.
+  design_s=$(design_seconds)
+  [ -n "$design_s" ] && need_s=$(awk -v n=$((${#todo[@]} + 1)) -v c="$cores" -v d="$design_s" -v s="$scale" \
+    'BEGIN { printf "%.0f", 1.25 * int((n + c - 1) / c) * d * s }')
+  room_for_more "$need_s" || { echo "wall limit: the 3D check of $study waits (about $need_s s)"; return 0; }
   echo "verify ${todo[*]}"
   "$bin" verify "${todo[@]}" --dim 3 --top 1 "${workers[@]}" || true
 }

@@ -4,8 +4,9 @@
 # the rest not started.
 # The study itself with a stand-in `magevo` that logs its calls and writes what each would: runs
 # resumed or started, finished ones skipped, each study verified in 3D as soon as its last seed
-# finishes, the no-height seed's 0.6 s re-simulation, the steps after a run held back when less
-# than half an hour of the wall limit is left, several jobs at once, a run another holds, and one
+# finishes, the no-height seed's 0.6 s re-simulation, the steps after a run held back when the
+# time left does not hold them (half an hour before a check is measured, then the measured cost),
+# several jobs at once, a run another holds, and one
 # let go by its holder while the study runs, and a study finished earlier checked before any run.
 # Then scripts/compare-runs.py on made-up evaluations, and scripts/walks-on.sh.
 set -euo pipefail
@@ -158,6 +159,20 @@ grep -q "^optimize .*--out R/cmaes-direction/seed1 -q --max-wall [0-9]*$" "$tmp/
 study c2 200 no-height
 [ "$(grep -c '^simulate' "$tmp/c2.log")" = 0 ] || fail "study c2 simulated with little time left: $(cat "$tmp/c2.log")"
 grep -qxF "wall limit: the 1.2 s simulations wait" "$tmp/c2.out" || fail "study c2 said: $(cat "$tmp/c2.out")"
+# A check's cost comes from the checks before it: at 100 s per design, two at once, the check of
+# three seeds and the human design (two rounds, about 250 s) fits in 600 s; at 400 s it waits.
+for c in c3:100 c4:400; do
+  name=${c%:*}
+  for s in 2 3; do finished "$name/cmaes-direction/seed$s"; done
+  mkdir -p "$tmp/$name/cmaes-thesis/seed1/verify"
+  echo "{\"designs\": [{\"wall_s\": ${c#*:}.0}]}" > "$tmp/$name/cmaes-thesis/seed1/verify/verify.json"
+  MAGEVO_WORKERS=2 study "$name" 600 cmaes-direction/seed1
+done
+grep -qxF "verify $(for s in 1 2 3; do printf 'R/cmaes-direction/seed%s ' $s; done)--dim 3 --top 1 --workers 2" "$tmp/c3.log" ||
+  fail "study c3 called: $(cat "$tmp/c3.log")"
+! grep -q '^verify' "$tmp/c4.log" || fail "study c4 verified with too little time left: $(cat "$tmp/c4.log")"
+grep -qxF "wall limit: the 3D check of cmaes-direction waits (about 1000 s)" "$tmp/c4.out" ||
+  fail "study c4 said: $(cat "$tmp/c4.out")"
 
 # Two jobs at once, three cores each: every run exactly once, with --workers 3, and each study
 # verified once, after all five of its seeds.
