@@ -100,7 +100,7 @@ for s in 1 2 3; do runs+=("cmaes-20hz/seed$s|--preset thesis --seed $s --set sce
 # cycles (results/long-1.2s/); scored over cycles 3 to 6 (three times the cost per evaluation),
 # from the mean position over cycle 3 to that over cycle 6 so that the rocking within a cycle does
 # not count, does the search find one that walks on?
-runs+=("cmaes-steady/seed1|--preset thesis --seed 1 --set scenario.duration_s=0.6 --set scenario.fitness.measure_from_s=0.2 --set scenario.fitness.average_over_s=0.1|CMA-ES (thesis, scored over cycles 3-6)")
+for s in 1 2; do runs+=("cmaes-steady/seed$s|--preset thesis --seed $s --set scenario.duration_s=0.6 --set scenario.fitness.measure_from_s=0.2 --set scenario.fitness.average_over_s=0.1|CMA-ES (thesis, scored over cycles 3-6)"); done
 # setting NAME ARGS: a run's NAME, from `--NAME VALUE` in its arguments, else from `NAME = "VALUE"`
 # in the experiment file they start with; empty when neither gives it.
 setting() {

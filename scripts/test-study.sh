@@ -43,20 +43,20 @@ expect "$tmp/cmaes-thesis/seed1 finished after 100 generations, best so far 2.50
 expect "$tmp/cmaes-thesis/seed2 interrupted after 67 generations, best so far 2.0218 mm, running now"
 expect "$tmp/ga-thesis/seed1 running after 0 generations, best so far none"
 expect "$tmp/cmaes-thesis/seed3 not started"
-expect "1 of 47 runs finished, 2 started and not finished"
+expect "1 of 48 runs finished, 2 started and not finished"
 # cmaes-thesis: 5000 s over 167 generations; 33 + 3 x 100 generations left: 9970 s. The other 21
 # CMA-ES runs of the thesis preset at the rate of its CMA-ES runs, the same here: 2100
-# generations, 62874 s; the steady-walking seed, 0.6 s, at three times that rate: 100
-# generations, 8982 s. No GA generation and nothing of thesis-code has run: 5 + 15 runs.
-expect "time left: 22.7 h for 26 runs: 4 at their studies' measured seconds per generation, 22 at their presets' and algorithms'; 20 runs of a preset and algorithm with no generation done yet not counted"
+# generations, 62874 s; the two steady-walking seeds, 0.6 s, at three times that rate: 2 x 100
+# generations, 17964 s. No GA generation and nothing of thesis-code has run: 5 + 15 runs.
+expect "time left: 25.2 h for 27 runs: 4 at their studies' measured seconds per generation, 23 at their presets' and algorithms'; 20 runs of a preset and algorithm with no generation done yet not counted"
 # 3D checks at 225 s per design (the one check's mean), two at once: cmaes-thesis's 4 runs and the
 # human design in 3 rounds, 6 designs for each of the other five studies of five seeds (3
 # rounds), 2 for the no-height seed (1), 4 for each of the five three-seed studies (2), and 2 for
-# the steady-walking seed (1, at three times the time per design): 32 rounds' time.
-expect "3D checks: 2.0 h for 13 studies (225 s per design, 2 at once)"
+# the two steady-walking seeds (2, at three times the time per design): 35 rounds' time.
+expect "3D checks: 2.2 h for 13 studies (225 s per design, 2 at once)"
 
 list=$(MAGEVO_RESULTS="$tmp" scripts/study.sh --list)
-[ "$(wc -l <<< "$list")" = 47 ] || fail "--list gave $(wc -l <<< "$list") runs, expected 47"
+[ "$(wc -l <<< "$list")" = 48 ] || fail "--list gave $(wc -l <<< "$list") runs, expected 48"
 [ "$(head -n 1 <<< "$list")" = "$tmp/cmaes-thesis/seed1" ] || fail "--list starts with $(head -n 1 <<< "$list")"
 [ "$(sort <<< "$list" | uniq -d)" = "" ] || fail "--list names a run twice"
 
