@@ -240,11 +240,11 @@ walks_on() {
 # yet, in one batch; with `all`, only once every seed of the study in the list is finished; with
 # `finished`, unless a seed still runs elsewhere (whoever finishes it checks the study).
 verify_study() {
-  local study=$1 need=$2 todo=() entry dir scale=1 design_s need_s=1800
+  local study=$1 need=$2 todo=() entry dir last="" design_s need_s=1800
   for entry in "${runs[@]}"; do
     [[ "${entry%%|*}" == "$study"/* ]] || continue
     dir="$results/${entry%%|*}"
-    scale=$(sim_scale "$entry")
+    last=$entry
     if finished "$dir"; then
       [ -f "$dir/verify/verify.json" ] || todo+=("$dir")
     elif [ "$need" = all ] || held "$dir"; then
@@ -252,9 +252,10 @@ verify_study() {
     fi
   done
   [ ${#todo[@]} -eq 0 ] && return 0
-  # The check's designs and the human design, as many at once as a run has cores.
+  # The check's designs and the human design, as many at once as a run has cores (a study's seeds
+  # share their simulated time, so its last entry gives the scale).
   design_s=$(design_seconds)
-  [ -n "$design_s" ] && need_s=$(awk -v n=$((${#todo[@]} + 1)) -v c="$cores" -v d="$design_s" -v s="$scale" \
+  [ -n "$design_s" ] && need_s=$(awk -v n=$((${#todo[@]} + 1)) -v c="$cores" -v d="$design_s" -v s="$(sim_scale "$last")" \
     'BEGIN { printf "%.0f", 1.25 * int((n + c - 1) / c) * d * s }')
   room_for_more "$need_s" || { echo "wall limit: the 3D check of $study waits (about $need_s s)"; return 0; }
   echo "verify ${todo[*]}"

@@ -173,6 +173,14 @@ grep -qxF "verify $(for s in 1 2 3; do printf 'R/cmaes-direction/seed%s ' $s; do
 ! grep -q '^verify' "$tmp/c4.log" || fail "study c4 verified with too little time left: $(cat "$tmp/c4.log")"
 grep -qxF "wall limit: the 3D check of cmaes-direction waits (about 1000 s)" "$tmp/c4.out" ||
   fail "study c4 said: $(cat "$tmp/c4.out")"
+# And from the run's simulated time: the steady seeds' 0.6 s check (two rounds at 3 x 100 s, about
+# 750 s) does not fit in 600 s.
+finished c5/cmaes-steady/seed2
+mkdir -p "$tmp/c5/cmaes-thesis/seed1/verify"
+echo '{"designs": [{"wall_s": 100.0}]}' > "$tmp/c5/cmaes-thesis/seed1/verify/verify.json"
+MAGEVO_WORKERS=2 study c5 600 cmaes-steady/seed1
+grep -qxF "wall limit: the 3D check of cmaes-steady waits (about 750 s)" "$tmp/c5.out" ||
+  fail "study c5 said: $(cat "$tmp/c5.out")"
 
 # Two jobs at once, three cores each: every run exactly once, with --workers 3, and each study
 # verified once, after all five of its seeds.
