@@ -173,6 +173,66 @@ fn design_objectives_under_mo_cmaes() {
     assert_eq!(read_csv(&out.join("generations.csv")).rows.len(), 4);
 }
 
+/// Regression: `x0 = "human"` was accepted and ignored by the multi-objective solvers, whose
+/// first population was then wholly random.
+#[test]
+fn x0_human_is_the_first_member_of_the_first_population() {
+    let dir = tmp();
+    let d = dir.path();
+    let objectives = r#"objectives=[{ name = "directions", sense = "min" }, { name = "volume", sense = "max" }]"#;
+    let args = |magnitude: &'static str, out: &'static str| {
+        vec![
+            "optimize",
+            "-q",
+            "--algorithm",
+            "nsga2",
+            "--popsize",
+            "4",
+            "--generations",
+            "1",
+            "--set",
+            "x0=human",
+            "--set",
+            magnitude,
+            "--set",
+            objectives,
+            "--out",
+            out,
+        ]
+    };
+    run_ok(
+        d,
+        &args(
+            r#"encoding={ encoding = "direction", magnitude = 1.0 }"#,
+            "human",
+        ),
+    );
+    let first = &read_jsonl(&d.join("human/evaluations.jsonl"))[0];
+    let angles: Vec<f64> = first["design"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap().to_degrees())
+        .collect();
+    let human = [45.0, 90.0, 135.0, 180.0, -135.0, -90.0, -45.0, 0.0, 45.0];
+    assert!(
+        angles.iter().zip(human).all(|(a, h)| (a - h).abs() < 0.01),
+        "{angles:?}"
+    );
+    assert_eq!(first["objectives"][0], 8.0, "{first}");
+    let err = run_err(
+        d,
+        &args(
+            r#"encoding={ encoding = "direction", magnitude = 0.5 }"#,
+            "half",
+        ),
+    );
+    assert!(
+        err.contains("`x0` = human") && err.contains("magnitude 0.5"),
+        "{err}"
+    );
+}
+
 #[test]
 fn failed_simulations_are_recorded_and_penalised() {
     let dir = tmp();

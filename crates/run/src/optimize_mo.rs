@@ -499,7 +499,11 @@ fn fresh(
             }
             X0::Point(v.clone())
         }
-        // The multi-objective solvers draw their whole first population in the box.
+        // The human design is the first population's first member; otherwise the
+        // multi-objective solvers draw their whole first population in the box.
+        X0Config::Named(name) if name == "human" => {
+            X0::Point(crate::run_loop::human_start(exp, dim)?)
+        }
         X0Config::Named(_) => X0::UniformInBounds,
     };
     let solver = MoSolver::new(

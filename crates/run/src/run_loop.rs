@@ -149,15 +149,7 @@ pub struct SessionLimits<'a> {
 pub fn initial_point(exp: &Experiment, problem: &dyn Problem) -> Result<X0, RunError> {
     let n = problem.dimension();
     let f = &exp.source;
-    let key_genes: Vec<f64> = match &exp.scenario {
-        Some(s) => exp
-            .config
-            .search_keys
-            .iter()
-            .map(|k| k.gene(s.config.real(&k.key).unwrap_or(k.lower)))
-            .collect(),
-        None => Vec::new(),
-    };
+    let key_genes = scenario_key_genes(exp);
     let with_key_genes = |mut v: Vec<f64>| {
         v.extend_from_slice(&key_genes);
         X0::Point(v)
@@ -177,26 +169,61 @@ pub fn initial_point(exp: &Experiment, problem: &dyn Problem) -> Result<X0, RunE
         }
         X0Config::Named(name) => match name.as_str() {
             "random" if problem.bounds().is_some() => X0::UniformInBounds,
-            "human" => {
-                if exp.config.encoding.name() != "components" || magnetization_genes != 18 {
-                    return Err(RunError::invalid(
-                        f,
-                        "x0",
-                        "human",
-                        "the human design needs the components encoding of 9 segments",
-                    ));
-                }
-                with_key_genes(
-                    human_design()
-                        .iter()
-                        .flat_map(|m| m.iter().copied())
-                        .collect(),
-                )
-            }
+            "human" => X0::Point(human_start(exp, n)?),
             // Test functions start where Hansen's reference tests do: (3, ..., 3).
             _ if exp.config.objective.is_some() => X0::Point(vec![3.0; n]),
             _ => with_key_genes(vec![0.0; magnetization_genes]),
         },
+    })
+}
+
+/// The searched keys' genes at the scenario's own values (none for a test function).
+fn scenario_key_genes(exp: &Experiment) -> Vec<f64> {
+    match &exp.scenario {
+        Some(s) => exp
+            .config
+            .search_keys
+            .iter()
+            .map(|k| k.gene(s.config.real(&k.key).unwrap_or(k.lower)))
+            .collect(),
+        None => Vec::new(),
+    }
+}
+
+/// The whole starting point of `x0 = "human"` for a problem of `n` genes: the human design's
+/// genes, then the searched keys' at the scenario's values.
+pub fn human_start(exp: &Experiment, n: usize) -> Result<Vec<f64>, RunError> {
+    let keys = scenario_key_genes(exp);
+    let mut genes = human_genes(exp, n.saturating_sub(keys.len()))?;
+    genes.extend(keys);
+    Ok(genes)
+}
+
+/// The human design in the experiment's encoding (`x0 = "human"`): its nine segments' genes, or
+/// an error naming `x0` where the robot has another number of segments or the encoding cannot
+/// express the design (a direction encoding of another magnitude, say).
+fn human_genes(exp: &Experiment, magnetization_genes: usize) -> Result<Vec<f64>, RunError> {
+    let human = human_design();
+    let encoding = &exp.config.encoding;
+    if encoding.dimension(human.len()) != magnetization_genes {
+        return Err(RunError::invalid(
+            &exp.source,
+            "x0",
+            "human",
+            format!(
+                "a robot of {} segments (the human design's), not {magnetization_genes} {} genes",
+                human.len(),
+                encoding.name()
+            ),
+        ));
+    }
+    encoding.encode(&human).map_err(|e| {
+        RunError::invalid(
+            &exp.source,
+            "x0",
+            "human",
+            format!("a design the {} encoding can express: {e}", encoding.name()),
+        )
     })
 }
 

@@ -95,6 +95,60 @@ impl Encoding {
         }
     }
 
+    /// The genes that decode to `magnetization` (per segment, (y, z) in units of |B_r|), where
+    /// the encoding can express it: every pair for `components` (each in [−1, 1]); for the
+    /// angle encodings, pairs whose magnitude is the encoding's (`direction`) or one of its
+    /// levels (`direction-levels`), within 0.1%, so that the thesis's human design (its
+    /// 0.707 components have magnitude 0.99985) starts a search in every encoding. Angles come
+    /// out in (−π, π]; a level gene sits in the middle of its level's bin.
+    pub fn encode(&self, magnetization: &[[f64; 2]]) -> Result<Vec<f64>, String> {
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-3 * b;
+        let angle = |m: &[f64; 2]| m[1].atan2(m[0]);
+        match self {
+            Encoding::Components => {
+                if let Some((i, m)) = magnetization
+                    .iter()
+                    .enumerate()
+                    .find(|(_, m)| m.iter().any(|c| !(-1.0..=1.0).contains(c)))
+                {
+                    return Err(format!(
+                        "segment {i}'s magnetization {m:?} has a component outside [-1, 1]"
+                    ));
+                }
+                Ok(magnetization.iter().flatten().copied().collect())
+            }
+            Encoding::Direction { magnitude } => magnetization
+                .iter()
+                .enumerate()
+                .map(|(i, m)| {
+                    let size = m[0].hypot(m[1]);
+                    if close(size, *magnitude) {
+                        Ok(angle(m))
+                    } else {
+                        Err(format!(
+                            "segment {i}'s magnetization {m:?} has magnitude {size:.5}, not the \
+                             encoding's magnitude {magnitude}"
+                        ))
+                    }
+                })
+                .collect(),
+            Encoding::DirectionLevels { levels } => {
+                let mut genes: Vec<f64> = magnetization.iter().map(angle).collect();
+                for (i, m) in magnetization.iter().enumerate() {
+                    let size = m[0].hypot(m[1]);
+                    let Some(level) = levels.iter().position(|&l| close(size, l)) else {
+                        return Err(format!(
+                            "segment {i}'s magnetization {m:?} has magnitude {size:.5}, none of \
+                             the encoding's levels {levels:?}"
+                        ));
+                    };
+                    genes.push((level as f64 + 0.5) / levels.len() as f64);
+                }
+                Ok(genes)
+            }
+        }
+    }
+
     /// Decodes a vector into per-segment magnetizations; an error if the length is wrong.
     pub fn decode(&self, x: &[f64], segments: usize) -> Result<Vec<[f64; 2]>, String> {
         let n = self.dimension(segments);
@@ -280,6 +334,31 @@ mod tests {
         };
         assert_eq!(angles.bounds(), None);
         assert_eq!(angles.dimension(), 2);
+    }
+
+    #[test]
+    fn the_human_design_encodes_in_every_encoding_and_decodes_back() {
+        let human = crate::human_design();
+        let encodings = [
+            Encoding::Components,
+            Encoding::Direction { magnitude: 1.0 },
+            Encoding::DirectionLevels {
+                levels: vec![0.5, 1.0],
+            },
+        ];
+        for e in encodings {
+            let genes = e.encode(&human).unwrap();
+            assert_eq!(genes.len(), e.dimension(human.len()), "{}", e.name());
+            for (m, back) in human.iter().zip(e.decode(&genes, human.len()).unwrap()) {
+                assert!((m[0] - back[0]).abs() < 1e-3 && (m[1] - back[1]).abs() < 1e-3);
+            }
+        }
+        let half = Encoding::Direction { magnitude: 0.5 };
+        let err = half.encode(&human).unwrap_err();
+        assert!(err.contains("segment 0") && err.contains("0.5"), "{err}");
+        let levels = Encoding::DirectionLevels { levels: vec![0.25] };
+        assert!(levels.encode(&human).unwrap_err().contains("levels"));
+        assert!(Encoding::Components.encode(&[[1.5, 0.0]]).is_err());
     }
 
     #[test]
