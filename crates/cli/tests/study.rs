@@ -291,3 +291,33 @@ fn a_bad_study_file_is_refused_naming_the_key() {
     let e = run_err(d.path(), &["study", "study.toml", "--max-wall", "-1"]);
     assert!(e.contains("--max-wall"), "{e}");
 }
+
+/// Regression: `--status` read a multi-objective run's generations.csv as a single-objective one,
+/// failed, and said "generation 0, best none" of a run in progress or finished.
+#[test]
+fn status_tells_a_multi_objective_run_by_its_front() {
+    let d = tmp();
+    write_study(
+        d.path(),
+        r#"[[run]]
+study = "zdt"
+algorithm = "nsga2"
+seeds = [1]
+sets = ['objective="zdt1:6"', "generations=3", "popsize=8"]
+"#,
+    );
+    run_ok(d.path(), &["study", "study.toml"]);
+    let status = stdout(&run_ok(d.path(), &["study", "study.toml", "--status"]));
+    let front = magevo_format::read_mo_generations(&d.path().join("zdt/seed1/generations.csv"))
+        .unwrap()
+        .pop()
+        .unwrap();
+    let hv = front.hypervolume.expect("zdt1 has a reference point");
+    assert!(
+        status.contains(&format!(
+            "finished after 3 generations, best a front of {} designs, hypervolume {hv:.4}",
+            front.front_size
+        )),
+        "{status}"
+    );
+}

@@ -164,12 +164,7 @@ pub struct MoRunDir {
 
 /// True when `run.json` in `dir` marks a multi-objective run (`"multi_objective": true`).
 pub fn is_mo_run_dir(dir: &Path) -> bool {
-    read_run_info(&dir.join(RUN_INFO_FILE)).is_ok_and(|i| {
-        i.extra
-            .get("multi_objective")
-            .and_then(|v| v.as_bool())
-            .unwrap_or(false)
-    })
+    read_run_info(&dir.join(RUN_INFO_FILE)).is_ok_and(|i| i.is_multi_objective())
 }
 
 /// Reads a multi-objective run directory: run.json, generations.csv and front.csv are required,

@@ -878,6 +878,16 @@ pub struct RunInfo {
     pub extra: serde_json::Map<String, serde_json::Value>,
 }
 
+impl RunInfo {
+    /// True for a multi-objective run (`"multi_objective": true`).
+    pub fn is_multi_objective(&self) -> bool {
+        self.extra
+            .get("multi_objective")
+            .and_then(|v| v.as_bool())
+            .unwrap_or(false)
+    }
+}
+
 /// Writes `run.json` atomically (pretty-printed).
 pub fn write_run_info(path: &Path, info: &RunInfo) -> Result<(), FileError> {
     let mut s = serde_json::to_string_pretty(info).map_err(|e| format_err(path, e.to_string()))?;

@@ -10,7 +10,9 @@ use super::passes;
 use crate::error::RunError;
 use crate::experiment::{Experiment, ExperimentOverrides};
 use crate::lock::{beside, holder_now, Holder, LOCK_FILE};
+use magevo_format::RunInfo;
 use std::collections::BTreeMap;
+use std::path::Path;
 
 /// What `--status` knows of one run.
 struct RunView {
@@ -56,6 +58,30 @@ fn experiment_of(run: &StudyRun) -> Option<Experiment> {
         })
 }
 
+/// Generations done, the wall time they took and the best so far from a run's
+/// `generations.csv`: a single-objective run's best distance, a multi-objective run's front
+/// (its size and hypervolume). Nothing done yet: 0, 0 and "none".
+fn progress(dir: &Path, info: Option<&RunInfo>) -> (u64, f64, String) {
+    let path = dir.join(magevo_format::GENERATIONS_FILE);
+    let none = (0, 0.0, "none".to_string());
+    if info.is_some_and(RunInfo::is_multi_objective) {
+        let rows = magevo_format::read_mo_generations(&path).ok();
+        rows.as_ref().and_then(|r| r.last()).map_or(none, |r| {
+            let hv = r
+                .hypervolume
+                .map_or_else(String::new, |h| format!(", hypervolume {h:.4}"));
+            let best = format!("a front of {} designs{hv}", r.front_size);
+            (r.generation + 1, r.wall_s, best)
+        })
+    } else {
+        let rows = magevo_format::read_generations(&path).ok();
+        rows.as_ref().and_then(|r| r.last()).map_or(none, |r| {
+            let best = format!("{:.4} mm", r.best_so_far_mm);
+            (r.generation + 1, r.wall_s, best)
+        })
+    }
+}
+
 /// The line of one run, and what the estimate needs of it.
 fn run_line(run: &StudyRun) -> (String, RunView) {
     let exp = experiment_of(run);
@@ -67,13 +93,11 @@ fn run_line(run: &StudyRun) -> (String, RunView) {
         )
     });
     let info = magevo_format::read_run_info(&run.dir.join(magevo_format::RUN_INFO_FILE)).ok();
-    let rows = magevo_format::read_generations(&run.dir.join(magevo_format::GENERATIONS_FILE)).ok();
-    let last = rows.as_ref().and_then(|r| r.last());
-    let done = last.map_or(0, |r| r.generation + 1);
+    let (done, wall_s, best) = progress(&run.dir, info.as_ref());
     let mut view = RunView {
         kind,
         done,
-        wall_s: last.map_or(0.0, |r| r.wall_s),
+        wall_s,
         budget: info
             .as_ref()
             .map(|i| i.generations)
@@ -81,7 +105,6 @@ fn run_line(run: &StudyRun) -> (String, RunView) {
         finished: false,
         started: info.is_some(),
     };
-    let best = last.map_or_else(|| "none".into(), |r| format!("{:.4} mm", r.best_so_far_mm));
     let state = match &info {
         None => "not started".to_string(),
         Some(i) if i.status == "finished" => {
