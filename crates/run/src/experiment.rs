@@ -120,7 +120,8 @@ pub struct ExperimentConfig {
 
 /// `[multi_fidelity]`: after every `every` generations the `top` most promising designs not yet
 /// confirmed are simulated again in the high-fidelity scenario (the search's with `dim`, then
-/// `scenario`, laid over it), together with the next generation's search batch.
+/// `preset`'s scenario keys, then `scenario`, laid over it), together with the next generation's
+/// search batch.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MultiFidelityConfig {
@@ -133,8 +134,12 @@ pub struct MultiFidelityConfig {
     /// The high fidelity's dimension. Default 3.
     #[serde(default = "d_three")]
     pub dim: usize,
-    /// Scenario keys laid over the search's scenario (after `dim`) for the high fidelity.
-    /// Default: none.
+    /// A preset whose scenario keys are laid over the search's scenario (after `dim`, before
+    /// `scenario`) for the high fidelity, e.g. "accurate". Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+    /// Scenario keys laid over the search's scenario (after `dim` and `preset`) for the high
+    /// fidelity. Default: none.
     #[serde(default)]
     pub scenario: Table,
     /// How far (Euclidean, in the optimizer's vector) a confirmed design's shortfall reaches: a
@@ -200,8 +205,8 @@ fn d_timeout() -> f64 {
     3600.0
 }
 
-/// The high-fidelity scenario: the search's resolved scenario with `dim`, then `scenario`, laid
-/// over it, validated (errors name `[multi_fidelity]`).
+/// The high-fidelity scenario: the search's resolved scenario with `dim`, then `preset`'s
+/// scenario keys, then `scenario`, laid over it, validated (errors name `[multi_fidelity]`).
 fn high_fidelity_scenario(
     mf: &MultiFidelityConfig,
     low: &Scenario,
@@ -217,6 +222,17 @@ fn high_fidelity_scenario(
         ));
     }
     t.insert("dim".into(), toml::Value::Integer(mf.dim as i64));
+    if let Some(preset) = &mf.preset {
+        let keys = magevo_scenario::preset_scenario(preset).map_err(|_| {
+            RunError::invalid(
+                source,
+                "multi_fidelity.preset",
+                preset,
+                format!("one of {}", magevo_scenario::PRESETS.join(", ")),
+            )
+        })?;
+        merge(&mut t, keys);
+    }
     merge(&mut t, mf.scenario.clone());
     Ok(Scenario::from_table(
         t,

@@ -128,7 +128,7 @@ fn the_keys_page_lists_every_key_and_only_keys() {
         resolved(
             None,
             "thesis",
-            &["multi_fidelity={ every = 2, top = 2, dim = 3, radius = 0.2, scenario = {} }"],
+            &["multi_fidelity={ every = 2, top = 2, dim = 3, radius = 0.2, preset = \"accurate\", scenario = {} }"],
         ),
         resolved(None, "thesis", &["objective=\"sphere:10\""]),
         resolved(

@@ -216,6 +216,11 @@ fn bad_multi_fidelity_keys_are_refused_by_name() {
             "multi_fidelity.radius",
         ),
         (&["multi_fidelity.dim=4"][..], None, "multi_fidelity.dim"),
+        (
+            &["multi_fidelity.preset=\"fine\""][..],
+            None,
+            "multi_fidelity.preset",
+        ),
         (&["multi_fidelity.colour=1"][..], None, "colour"),
         (
             &["multi_fidelity.scenario={ duration_s = -1.0 }"][..],
@@ -241,6 +246,46 @@ fn bad_multi_fidelity_keys_are_refused_by_name() {
         let e = load(sets, objective);
         assert!(e.contains(names), "{sets:?}: {e}");
     }
+}
+
+/// `multi_fidelity.preset` lays the preset's scenario keys over the search's, under
+/// `multi_fidelity.scenario`, and leaves the search's own scenario alone.
+#[test]
+fn the_high_fidelity_takes_its_preset_then_its_scenario_keys() {
+    let exp = experiment(
+        1,
+        &[
+            "multi_fidelity.preset=\"accurate\"",
+            "multi_fidelity.scenario={ boundary = { floor = { rule = \"friction\", mu = 0.5 } } }",
+        ],
+    );
+    let low = &exp.scenario.as_ref().unwrap().config;
+    let high = &exp.high_fidelity.as_ref().unwrap().config;
+    assert_eq!((low.dim, high.dim), (2, 3));
+    let resolved = |c: &magevo_scenario::ScenarioConfig, key: &str| {
+        let t = toml::Table::try_from(c).unwrap();
+        key.split('.')
+            .fold(Some(&toml::Value::Table(t.clone())), |v, k| v?.get(k))
+            .cloned()
+    };
+    let rows = "sampling.per_cell_per_axis";
+    assert_eq!(resolved(high, rows).unwrap().to_string(), "[2, 2, 8]");
+    assert_ne!(resolved(low, rows), resolved(high, rows));
+    assert_eq!(
+        resolved(high, "fitness.check_final_step")
+            .unwrap()
+            .as_bool(),
+        Some(true)
+    );
+    assert_eq!(
+        resolved(high, "boundary.floor.mu").unwrap().as_float(),
+        Some(0.5),
+        "multi_fidelity.scenario comes after the preset"
+    );
+    assert_eq!(
+        resolved(low, "boundary.floor.rule").unwrap().as_str(),
+        Some("stick")
+    );
 }
 
 /// The batch a cluster worker rebuilds from its description gives the same bits at both
