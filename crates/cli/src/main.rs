@@ -384,9 +384,14 @@ impl RunObserver for Progress {
             info.label, info.seed
         ));
     }
-    fn on_generation_start(&mut self, generation: u64, candidates: usize) {
+    fn on_generation_start(&mut self, generation: u64, candidates: usize, confirmations: usize) {
+        let high = if confirmations > 0 {
+            format!(" and confirming {confirmations} at the high fidelity")
+        } else {
+            String::new()
+        };
         self.pb.set_message(format!(
-            "gen {generation}: evaluating {candidates}, best so far {:.4}",
+            "gen {generation}: evaluating {candidates}{high}, best so far {:.4}",
             self.best
         ));
     }
@@ -468,7 +473,8 @@ fn optimize(a: OptimizeArgs) -> Result<()> {
         best: f64::NAN,
         generations: exp.config.generations,
     };
-    // The bar's prefix counts evaluations as they finish inside a generation; a ticker refreshes it.
+    // The bar's prefix counts simulations as they finish inside a generation (a multi-fidelity
+    // run's confirmations among them); a ticker refreshes it.
     let ticking = Arc::new(AtomicBool::new(true));
     let ticker = {
         let (pb, evals, ticking) = (
@@ -479,7 +485,7 @@ fn optimize(a: OptimizeArgs) -> Result<()> {
         std::thread::spawn(move || {
             while ticking.load(Ordering::Relaxed) {
                 std::thread::sleep(Duration::from_millis(500));
-                pb.set_prefix(format!("{} evals", evals.load(Ordering::Relaxed)));
+                pb.set_prefix(format!("{} simulations", evals.load(Ordering::Relaxed)));
                 pb.tick();
             }
         })

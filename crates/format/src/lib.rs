@@ -879,6 +879,11 @@ pub struct RunInfo {
 }
 
 impl RunInfo {
+    /// True for a multi-fidelity run (it records `high_fidelity_dim`).
+    pub fn is_multi_fidelity(&self) -> bool {
+        self.extra.contains_key("high_fidelity_dim")
+    }
+
     /// True for a multi-objective run (`"multi_objective": true`).
     pub fn is_multi_objective(&self) -> bool {
         self.extra

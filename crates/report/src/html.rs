@@ -139,6 +139,10 @@ fn settings_text(d: &DesignFile) -> String {
     format!(" at {}", pairs.join(", "))
 }
 
+/// A run's best fitness at its search's fidelity: the best in `generations.csv`, or `best.toml`'s
+/// where that is higher (a resumed run's file). A multi-fidelity run's `best.toml` holds the best
+/// confirmed at the high fidelity, which is not compared with the search's numbers or the human
+/// design's (measured at the search's fidelity): the multi-fidelity section shows it.
 fn run_best(r: &RunDir) -> Option<f64> {
     let from_rows = r
         .generations
@@ -149,6 +153,7 @@ fn run_best(r: &RunDir) -> Option<f64> {
     let from_file = r
         .best
         .as_ref()
+        .filter(|_| !r.info.is_multi_fidelity())
         .and_then(|b| b.fitness_mm)
         .filter(|v| v.is_finite());
     match (from_rows, from_file) {
@@ -597,6 +602,14 @@ pub fn build_report(run_dirs: &[PathBuf], out: &Path) -> Result<ReportSummary, R
     if c.global_human.is_none() {
         notes.push(
             "No run records the human design's fitness (run.json human_mm): no human line.".into(),
+        );
+    }
+    if runs.iter().any(|r| r.info.is_multi_fidelity()) {
+        notes.push(
+            "Multi-fidelity runs: the summary's best fitness and its ratio to the human design \
+             are at the search's fidelity; the best confirmed at the high fidelity (best.toml, \
+             the designs drawn) is in \"Multi-fidelity\"."
+                .into(),
         );
     }
     let mut sections = vec![fitness_section(&c, out)?];

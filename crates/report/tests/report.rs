@@ -440,3 +440,30 @@ fn a_multi_fidelity_run_gets_its_confirmations_drawn() {
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(!html.contains("Multi-fidelity"));
 }
+
+/// Regression: a multi-fidelity run's summary took the larger of the search's best (2D) and
+/// best.toml's fitness (the best confirmed in 3D) and set it beside the human design's 2D
+/// fitness. Its numbers are now the search's, with a note pointing to the confirmed best.
+#[test]
+fn a_multi_fidelity_run_s_summary_stays_at_the_search_fidelity() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = make_run(&tmp.path().join("mf"), "MF", "cmaes", 1, 1.0, true);
+    let rows = read_generations(&run.join(GENERATIONS_FILE)).unwrap();
+    let search_best = rows.last().unwrap().best_so_far_mm;
+    let mut info = read_run_info(&run.join(RUN_INFO_FILE)).unwrap();
+    info.extra.insert("high_fidelity_dim".into(), 3.into());
+    write_run_info(&run.join(RUN_INFO_FILE), &info).unwrap();
+    let mut best = read_design(&run.join(BEST_FILE)).unwrap();
+    best.fitness_mm = Some(search_best + 1.0);
+    write_design(&run.join(BEST_FILE), &best).unwrap();
+    let summary = build_report(&[run], &tmp.path().join("report")).unwrap();
+    assert_eq!(summary.groups[0].best_mm, Some(search_best));
+    assert!(
+        summary
+            .notes
+            .iter()
+            .any(|n| n.contains("search's fidelity")),
+        "{:?}",
+        summary.notes
+    );
+}

@@ -285,7 +285,7 @@ pub fn optimize_multi(
             break StopReason::WallLimit;
         }
         let ask = solver.ask()?;
-        observer.on_generation_start(ask.generation, ask.candidates.len());
+        observer.on_generation_start(ask.generation, ask.candidates.len(), 0);
         let e = evaluate_generation(&problem, &ask, executor, opts);
         // A robot generation interrupted (Ctrl-C, a failed cluster executor) is dropped whole:
         // its cancelled simulations could not count, and the resumed run asks it again.

@@ -53,8 +53,10 @@ impl StopReason {
 pub trait RunObserver {
     /// Before the first generation of this session.
     fn on_start(&mut self, _info: &RunInfo, _generations_done: u64, _workers: usize) {}
-    /// Before a generation is evaluated.
-    fn on_generation_start(&mut self, _generation: u64, _candidates: usize) {}
+    /// Before a generation is evaluated: its search candidates and, in a multi-fidelity run, the
+    /// confirmations at the high fidelity evaluated in the same batch.
+    fn on_generation_start(&mut self, _generation: u64, _candidates: usize, _confirmations: usize) {
+    }
     /// After a generation was recorded.
     fn on_generation(&mut self, _row: &GenerationRow) {}
     /// After a generation of a multi-objective run was recorded: its front's size and
@@ -303,13 +305,13 @@ pub fn run_generations(
             break stop;
         }
         let ask = state.solver.ask()?;
-        observer.on_generation_start(ask.generation, ask.candidates.len());
         let pending = state
             .checkpoint
             .multi_fidelity
             .as_ref()
             .map(|m| m.pending.clone())
             .unwrap_or_default();
+        observer.on_generation_start(ask.generation, ask.candidates.len(), pending.len());
         let (results, high_results) = evaluate(
             problem,
             high.as_ref().map(|h| h as &dyn Problem),

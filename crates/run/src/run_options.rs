@@ -18,7 +18,8 @@ pub struct OptimizeOptions {
     pub resume: bool,
     /// Set to stop after the current evaluations (Ctrl-C).
     pub cancel: Arc<AtomicBool>,
-    /// Counts finished evaluations (for a progress bar).
+    /// Counts finished simulations, a multi-fidelity run's confirmations included (for a
+    /// progress bar).
     pub evaluations_done: Arc<AtomicUsize>,
     /// Stop, resumably, once this much wall time has passed in this session.
     pub max_wall: Option<Duration>,
