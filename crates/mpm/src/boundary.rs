@@ -59,14 +59,24 @@ impl Default for Boundary {
 }
 
 impl WallRule {
-    /// Applies the rule to velocity `v` moving into a wall normal to `axis`, over a step `dt`
-    /// (which only the per-time rule, `Grip`, reads).
-    #[inline(always)]
-    pub fn apply_over<const D: usize>(&self, v: &mut Vector<D>, axis: usize, dt: Real) {
+    /// The fraction of the tangential velocity the rule keeps over a step `dt`:
+    /// exp(−dt/time_s) for `Grip`, 1 (unused) for the per-step rules. Computed once per step, not
+    /// once per node.
+    pub fn kept_over(&self, dt: Real) -> Real {
         match *self {
-            WallRule::Grip { time_s } => {
+            WallRule::Grip { time_s } => (-(dt as f64) / time_s).exp() as Real,
+            _ => 1.0,
+        }
+    }
+
+    /// Applies the rule to velocity `v` moving into a wall normal to `axis`, over a step whose
+    /// [`Self::kept_over`] is `kept` (which only the per-time rule, `Grip`, reads).
+    #[inline(always)]
+    pub fn apply_over<const D: usize>(&self, v: &mut Vector<D>, axis: usize, kept: Real) {
+        match *self {
+            WallRule::Grip { .. } => {
                 v[axis] = 0.0;
-                *v *= (-(dt as f64) / time_s).exp() as Real;
+                *v *= kept;
             }
             _ => self.apply(v, axis),
         }
@@ -136,10 +146,10 @@ mod tests {
         // Two steps of dt/2 remove what one step of dt does: the rule is a rate.
         let rule = WallRule::Grip { time_s: 1e-5 };
         let mut one = Vector::<2>::new(1.0, -0.5);
-        rule.apply_over(&mut one, 1, 2e-6);
+        rule.apply_over(&mut one, 1, rule.kept_over(2e-6));
         let mut two = Vector::<2>::new(1.0, -0.5);
-        rule.apply_over(&mut two, 1, 1e-6);
-        rule.apply_over(&mut two, 1, 1e-6);
+        rule.apply_over(&mut two, 1, rule.kept_over(1e-6));
+        rule.apply_over(&mut two, 1, rule.kept_over(1e-6));
         assert_eq!(one[1], 0.0);
         assert!((one[0] - (-0.2f64).exp() as Real).abs() < 1e-6, "{one:?}");
         assert!((one[0] - two[0]).abs() < 1e-6, "{one:?} {two:?}");

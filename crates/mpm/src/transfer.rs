@@ -1175,6 +1175,10 @@ fn update_nodes<const D: usize>(ctx: &StepContext<'_, D>, grid: &mut Grid<D>) {
     let count = grid.len();
     let mut g = lo;
     let low_layers = ctx.boundary.low_layers as i64;
+    let (floor_kept, walls_kept) = (
+        ctx.boundary.floor.kept_over(ctx.dt),
+        ctx.boundary.walls.kept_over(ctx.dt),
+    );
     for i in 0..count {
         let node = &mut grid.nodes[i];
         if node[MASS] > 0.0 {
@@ -1183,16 +1187,16 @@ fn update_nodes<const D: usize>(ctx: &StepContext<'_, D>, grid: &mut Grid<D>) {
             v -= v * (1.0 - damp);
             v += gdt;
             for d in 0..D {
-                let rule = if d == D - 1 {
-                    &ctx.boundary.floor
+                let (rule, kept) = if d == D - 1 {
+                    (&ctx.boundary.floor, floor_kept)
                 } else {
-                    &ctx.boundary.walls
+                    (&ctx.boundary.walls, walls_kept)
                 };
                 if g[d] < low_layers && v[d] < 0.0 {
-                    rule.apply_over(&mut v, d, ctx.dt);
+                    rule.apply_over(&mut v, d, kept);
                 }
                 if g[d] >= ctx.domain_nodes[d] - 1 && v[d] > 0.0 {
-                    ctx.boundary.walls.apply_over(&mut v, d, ctx.dt);
+                    ctx.boundary.walls.apply_over(&mut v, d, walls_kept);
                 }
             }
             if !ctx.fixed_regions.is_empty() {
