@@ -2,9 +2,10 @@
 """Checks the fronts of a multi-objective walker study in the slower models.
 
 For each study folder given (results/nsga2-directions, say), the fronts of all its seeds
-(seed*/front.csv) are pooled and reduced to their non-dominated members (distance walked,
-maximised, against distinct directions, minimised); each pooled member and the human design
-are then simulated
+(seed*/front.csv) are pooled, the members that broke a rule in the search (reason other than
+"completed" in evaluations.jsonl) left out, and reduced to their non-dominated members
+(distance walked, maximised, against distinct directions, minimised); each pooled member and
+the human design are then simulated
 
   - in 3D, in the run's own scenario (`simulate --run SEED_DIR --dim 3`), half of the strip
     against the mirror plane (`domain.mirror_x=on`, which moves the distance by 2e-6
@@ -35,15 +36,31 @@ MODELS = {
 }
 
 
+def reasons(seed_dir: Path):
+    """Each evaluated design's termination reason, by its genes."""
+    out = {}
+    with open(seed_dir / "evaluations.jsonl") as f:
+        for line in f:
+            e = json.loads(line)
+            out[tuple(e["design"])] = e["reason"]
+    return out
+
+
 def pooled_front(study: Path):
-    """The non-dominated members of all seeds' fronts, most directions first."""
+    """The non-dominated members of all seeds' fronts that completed their simulation, most
+    directions first. A front keeps a design that broke a rule (a flip, scored by the penalty)
+    where no design with as few directions does better; such members are left out here."""
     members = []
     for seed_dir in sorted(study.glob("seed*")):
         front = seed_dir / "front.csv"
         if not front.is_file():
             continue
+        reason = reasons(seed_dir)
         with open(front, newline="") as f:
             for k, row in enumerate(csv.DictReader(f)):
+                genes = tuple(float(v) for key, v in row.items() if key.startswith("x"))
+                if reason.get(genes) != "completed":
+                    continue
                 members.append(
                     {
                         "seed_dir": seed_dir,
