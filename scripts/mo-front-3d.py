@@ -51,7 +51,7 @@ def pooled_front(study: Path):
     directions first. A front keeps a design that broke a rule (a flip, scored by the penalty)
     where no design with as few directions does better; such members are left out here."""
     members = []
-    for seed_dir in sorted(study.glob("seed*")):
+    for seed_dir in sorted(d for d in study.glob("seed*") if d.is_dir()):
         front = seed_dir / "front.csv"
         if not front.is_file():
             continue

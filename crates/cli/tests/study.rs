@@ -293,7 +293,8 @@ fn a_bad_study_file_is_refused_naming_the_key() {
 }
 
 /// Regression: `--status` read a multi-objective run's generations.csv as a single-objective one,
-/// failed, and said "generation 0, best none" of a run in progress or finished.
+/// failed, and said "generation 0, best none" of a run in progress or finished; the line of a
+/// finished run said "best none" where it has a front.
 #[test]
 fn status_tells_a_multi_objective_run_by_its_front() {
     let d = tmp();
@@ -306,7 +307,11 @@ seeds = [1]
 sets = ['objective="zdt1:6"', "generations=3", "popsize=8"]
 "#,
     );
-    run_ok(d.path(), &["study", "study.toml"]);
+    let ran = stdout(&run_ok(d.path(), &["study", "study.toml"]));
+    assert!(
+        ran.contains("24 evaluations (0 failed), front in "),
+        "{ran}"
+    );
     let status = stdout(&run_ok(d.path(), &["study", "study.toml", "--status"]));
     let front = magevo_format::read_mo_generations(&d.path().join("zdt/seed1/generations.csv"))
         .unwrap()

@@ -362,12 +362,19 @@ fn optimize(
     let mut notes = Notes { say };
     // `optimize` hands a multi-objective experiment to its own loop.
     let summary = crate::optimize::optimize(&exp, &executor, &opts, &mut notes)?;
-    let best = summary
-        .best
-        .as_ref()
-        .map_or_else(|| "none".into(), |b| format!("{:.4}", b.fitness));
+    // A multi-objective run has a front, not a best.
+    let best = if exp.is_multi_objective() {
+        let front = crate::optimize_mo::front_path(&request.out);
+        format!("front in {}", front.display())
+    } else {
+        let best = summary.best.as_ref();
+        format!(
+            "best {}",
+            best.map_or_else(|| "none".into(), |b| format!("{:.4}", b.fitness))
+        )
+    };
     let mut line = format!(
-        "{}: {} generations, {} evaluations ({} failed), best {best}, {:.1} s wall",
+        "{}: {} generations, {} evaluations ({} failed), {best}, {:.1} s wall",
         summary.stop.name(),
         summary.generations,
         summary.evaluations,
