@@ -89,14 +89,28 @@ impl RobotObjectives {
     }
 
     /// What the optimizer is told: each value minimised ([`Objective::minimised`]), +inf for
-    /// every objective of a failed candidate.
+    /// every objective of a failed candidate. A candidate that broke a gait rule (its reason
+    /// neither "completed" nor "not-simulated") keeps its penalised distance but is told the worst
+    /// value of every objective measured on the design alone (directions, levels, volume, peak
+    /// field): otherwise a flip with fewer directions than any walker is never dominated and sits
+    /// on the front at its penalty. So every design that completed dominates every one that broke
+    /// a rule, and the penalty still orders those among themselves, as Deb's constraint
+    /// domination does. evaluations.jsonl keeps the measured values.
     pub fn minimised(&self, v: &ObjectiveValues) -> Vec<f64> {
+        let broke_rule = !matches!(v.reason.as_str(), "completed" | "not-simulated");
         match &v.values {
             Some(values) => self
                 .objectives
                 .iter()
                 .zip(values)
-                .map(|(o, x)| o.minimised(*x))
+                .map(|(o, x)| {
+                    let simulated = matches!(o.measure, Measure::Distance | Measure::Robust);
+                    if broke_rule && !simulated {
+                        f64::INFINITY
+                    } else {
+                        o.minimised(*x)
+                    }
+                })
                 .collect(),
             None => vec![f64::INFINITY; self.objectives.len()],
         }
@@ -235,5 +249,40 @@ impl RobotObjectives {
             reason,
             error: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::ExperimentOverrides;
+
+    /// Regression: a design that flipped, with 3 directions where every walker had 4 or more,
+    /// was told its penalty and its 3 directions, was never dominated, and sat on the front.
+    #[test]
+    fn a_rule_breaker_is_dominated_by_every_design_that_completed() {
+        let o = ExperimentOverrides {
+            sets: vec![
+                "algorithm=\"nsga2\"".into(),
+                "encoding={ encoding = \"direction\" }".into(),
+                "objectives=[{ name = \"distance\", sense = \"max\" }, { name = \"directions\", sense = \"min\" }]".into(),
+            ],
+            ..Default::default()
+        };
+        let exp = Experiment::load(None, None, &o).unwrap();
+        let r = RobotObjectives::of(&exp).unwrap().unwrap();
+        let told = |distance: f64, directions: f64, reason: &str| {
+            r.minimised(&ObjectiveValues {
+                values: Some(vec![distance, directions]),
+                reason: reason.into(),
+                error: None,
+            })
+        };
+        assert_eq!(told(0.5, 4.0, "completed"), vec![-0.5, 4.0]);
+        assert_eq!(told(-41.2, 3.0, "backward"), vec![41.2, f64::INFINITY]);
+        assert_eq!(told(-28.6, 3.0, "height"), vec![28.6, f64::INFINITY]);
+        // Among rule breakers the penalty still orders them.
+        let (a, b) = (told(-28.6, 3.0, "height"), told(-41.2, 2.0, "flip"));
+        assert!(a[0] < b[0] && a[1] == b[1]);
     }
 }
