@@ -6,6 +6,7 @@ Usage:
     scripts/convergence.py run [--phase N ...] [--jobs J] [--max-wall S]   # resumable
     scripts/convergence.py report                                         # tables + figure
     scripts/convergence.py --floor friction:1 run --phase 9               # the per-time floor
+    scripts/convergence.py --floor friction:1 run --phase 10 --phase 11   # its 1.2 s and 3D points
 
 Every simulation is one `magevo simulate` (2D unless the point says 3D, without the height rule so
 that the whole gait is measured; the rule's verdict is computed from the recorded rise). Each
@@ -97,6 +98,10 @@ def command(p):
         args += ["--set", f"time.cfl={p['dt']}"]
     if FLOOR:
         args += ["--set", f"boundary.floor={FLOOR}"]
+        if p["dim"] == 3:
+            # The friction floor's 3D points (phase 11) simulate half the strip; the stick
+            # floor's (phase 7) were specified before the mirror existed and keep the full strip.
+            args += ["--set", "domain.mirror_x=on"]
     return args
 
 
@@ -199,7 +204,21 @@ def phases():
     p9.append(point("human", "dx", 0.07, [2, 2, 6], "thesis", 0.2))
     p9.append(point("human", "dt", 0.1, [2, 2, 6], 0.0315, 0.2))
     p9.append(point("human", "dx", 0.05, [2, 2, 6], "thesis", 0.2))
-    for i, p in enumerate((p1, p2, p3, p4, p5, p6, p7, p8, p9), start=1):
+    # 10. The per-time floor over 1.2 s in 2D (does the qualitative gait, walks on or stalls,
+    #     survive the resolution?): every design at the `accurate` preset's lattice and at the
+    #     thesis's, then the human design at 22 rows.
+    p10 = [point(d, "rows", 0.1, [2, 2, 8], "thesis", 1.2) for d in names]
+    p10 += [point(d, "thesis", 0.1, thesis, "thesis", 1.2) for d in names]
+    p10.append(point("human", "rows", 0.1, [2, 2, 12], "thesis", 1.2))
+    # 11. The per-time floor in 3D (half the strip against the mirror plane, which moves the human
+    #     design's distance by 2e-6 relative): does 2D at the `accurate` lattice predict 3D at the
+    #     same lattice? The human design, the two designs that break the height rule in 3D at
+    #     the thesis's lattice, and one that walks on; then the rest of the designs.
+    first = ["human", "ga-thesis-seed1", "cmaes-levels-seed1", "cmaes-restart-thesis-seed2"]
+    p11 = [point(d, "rows", 0.1, [2, 2, 8], "thesis", 0.2, dim=3) for d in first]
+    p11 += [point(d, "thesis", 0.1, thesis, "thesis", 0.2, dim=3) for d in first]
+    p11 += [point(d, "rows", 0.1, [2, 2, 8], "thesis", 0.2, dim=3) for d in names if d not in first]
+    for i, p in enumerate((p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11), start=1):
         out[i] = p
     return out
 
@@ -601,7 +620,7 @@ def main():
                     "in results/convergence/friction-muMU/")
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run")
-    r.add_argument("--phase", type=int, action="append", help="1-9, repeatable (default: all but 7, the 3D points, and 9, the friction floor's)")
+    r.add_argument("--phase", type=int, action="append", help="1-11, repeatable (default: all but 7, the 3D points, and 9-11, the friction floor's)")
     r.add_argument("--jobs", type=int, default=2)
     r.add_argument("--max-wall", type=float, default=0, help="start no new point after S seconds")
     sub.add_parser("report")
