@@ -52,42 +52,66 @@ pub fn stencil_base<const D: usize>(x: &Position<D>, inv_dx: f64) -> [i64; D] {
 /// Weights of the particle at `x`.
 #[inline(always)]
 pub fn weights<const D: usize>(x: &Position<D>, inv_dx: f64) -> Weights<D> {
-    // Axis by axis in separate loops over small arrays, so that LLVM runs each loop on all axes
-    // at once (SSE2: two f64 or four f32 lanes).
-    let mut xs = [0.0f64; D];
-    let mut v = [0.0f64; D];
-    for d in 0..D {
-        xs[d] = x[d] * inv_dx;
+    weights_in_range(x, inv_dx).0
+}
+
+/// [`weights`], and whether |x/dx − 0.5| < 10⁹ on every axis, which implies a finite `x` (so that
+/// grid-to-particle need not test it again).
+///
+/// Written lane by lane on arrays of four (the axes, padded: in 3D one AVX register of f64, then
+/// one SSE register of f32), so that every step below is one SIMD instruction for all axes rather
+/// than the scalar code and lane shuffles LLVM made of per-axis arrays of three. Each lane does the
+/// operations of the scalar formulas in the same order, so the results are the same bits.
+#[inline(always)]
+pub fn weights_in_range<const D: usize>(x: &Position<D>, inv_dx: f64) -> (Weights<D>, bool) {
+    // The f64 lanes worked on: the axes, and in 3D a fourth, unused one, to fill an AVX register.
+    let n = if D == 3 { 4 } else { D };
+    let mut xs = [0.0f64; 4];
+    let mut v = [0.0f64; 4];
+    for d in 0..n {
+        xs[d] = (if d < D { x[d] } else { 0.0 }) * inv_dx;
         v[d] = xs[d] - 0.5;
     }
+    // Every lane tested, without a branch per axis.
+    let mut in_range = true;
+    for d in 0..n {
+        in_range &= v[d].abs() < 1e9;
+    }
+    // ⌊v⌋ per lane, as an f64 (exact: an integer below 2⁵³) and as the base index.
+    let mut fl = [0.0f64; 4];
     let mut base = [0i64; D];
-    if v.iter().all(|v| v.abs() < 1e9) {
+    if in_range {
         // The common case: a 32-bit truncation is exact, and vectorizes.
-        let mut t = [0i32; D];
-        for d in 0..D {
+        for d in 0..n {
             // SAFETY: |v| < 1e9 (so not NaN) fits an i32.
-            t[d] = unsafe { v[d].to_int_unchecked::<i32>() };
+            let t = unsafe { v[d].to_int_unchecked::<i32>() } as f64;
+            fl[d] = if t > v[d] { t - 1.0 } else { t };
         }
         for d in 0..D {
-            base[d] = (t[d] - ((t[d] as f64) > v[d]) as i32) as i64;
+            // SAFETY: ⌊v⌋ with |v| < 1e9 fits an i32.
+            base[d] = unsafe { fl[d].to_int_unchecked::<i32>() } as i64;
         }
     } else {
         for d in 0..D {
             base[d] = floor_i64(v[d]);
+            fl[d] = base[d] as f64;
         }
     }
-    let mut fx = Vector::<D>::zeros();
-    for d in 0..D {
-        fx[d] = (xs[d] - base[d] as f64) as Real;
+    let mut f = [0.0 as Real; 4];
+    for d in 0..4 {
+        f[d] = (xs[d] - fl[d]) as Real;
     }
-    let mut w = [[0.0 as Real; 3]; D];
-    for d in 0..D {
-        let f = fx[d];
-        w[d][0] = 0.5 * (1.5 - f) * (1.5 - f);
-        w[d][1] = 0.75 - (f - 1.0) * (f - 1.0);
-        w[d][2] = 0.5 * (f - 0.5) * (f - 0.5);
+    // The three weights of every axis at once (lanes beyond D are discarded).
+    let (mut w0, mut w1, mut w2) = ([0.0 as Real; 4], [0.0 as Real; 4], [0.0 as Real; 4]);
+    for d in 0..4 {
+        let f = f[d];
+        w0[d] = 0.5 * (1.5 - f) * (1.5 - f);
+        w1[d] = 0.75 - (f - 1.0) * (f - 1.0);
+        w2[d] = 0.5 * (f - 0.5) * (f - 0.5);
     }
-    Weights { base, fx, w }
+    let fx = Vector::<D>::from_fn(|d, _| f[d]);
+    let w = std::array::from_fn(|d| [w0[d], w1[d], w2[d]]);
+    (Weights { base, fx, w }, in_range)
 }
 
 /// Four-lane node arithmetic for the stencil loops.
@@ -1402,8 +1426,8 @@ fn gather_chunk_body<const D: usize>(
             }
         }
         let x = &xs[p];
-        check_finite(ctx, x, &vp, start + p)?;
-        let next = weights(x, ctx.inv_dx);
+        let (next, in_range) = weights_in_range(x, ctx.inv_dx);
+        check_finite(ctx, x, in_range, &vp, start + p)?;
         all_wts[p] = next;
         check_in_domain(ctx, x, &next.base, start + p)?;
         for d in 0..D {
@@ -1489,15 +1513,17 @@ fn updated_f<const D: usize>(
     (s, lo)
 }
 
-/// The error for a non-finite position `x` or velocity `vp` of `particle` after its update.
+/// The error for a non-finite position `x` or velocity `vp` of `particle` after its update;
+/// `x_finite` says that `x` is already known to be finite (see [`weights_in_range`]).
 #[inline(always)]
 fn check_finite<const D: usize>(
     ctx: &StepContext<'_, D>,
     x: &Position<D>,
+    x_finite: bool,
     vp: &Vector<D>,
     particle: usize,
 ) -> Result<(), SimError> {
-    if !x.iter().all(|c| c.is_finite()) || !vp.iter().all(|c| c.is_finite()) {
+    if !(x_finite || x.iter().all(|c| c.is_finite())) || !vp.iter().all(|c| c.is_finite()) {
         return Err(SimError::NonFinite {
             step: ctx.step,
             time: ctx.time,
