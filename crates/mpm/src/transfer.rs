@@ -1389,6 +1389,8 @@ fn gather_chunk_body<const D: usize>(
     let span = 2 * s0 + 2 * s1 + nk;
     let mut lo = [i64::MAX; D];
     let mut hi = [i64::MIN; D];
+    // The first stencil base per axis that leaves the domain (see the test below).
+    let base_limit: [u64; D] = std::array::from_fn(|d| (ctx.domain_nodes[d] - 2).max(0) as u64);
     let GatherChunk {
         start,
         x: xs,
@@ -1429,7 +1431,23 @@ fn gather_chunk_body<const D: usize>(
         let (next, in_range) = weights_in_range(x, ctx.inv_dx);
         check_finite(ctx, x, in_range, &vp, start + p)?;
         all_wts[p] = next;
-        check_in_domain(ctx, x, &next.base, start + p)?;
+        // In range, base + 2 cannot overflow, and base ∉ [0, n − 3] is one unsigned comparison
+        // per axis, base ≥ max(n − 2, 0) as u64 (a negative base wraps to a large one); otherwise
+        // the full test decides.
+        // (In 3D as one vector test of all axes, in 2D one branch per axis: the fewer instructions
+        // for each, measured.)
+        let outside = if D == 3 {
+            let mut outside = false;
+            for d in 0..D {
+                outside |= next.base[d] as u64 >= base_limit[d];
+            }
+            outside
+        } else {
+            (0..D).any(|d| next.base[d] as u64 >= base_limit[d])
+        };
+        if !in_range || outside {
+            check_in_domain(ctx, x, &next.base, start + p)?;
+        }
         for d in 0..D {
             lo[d] = lo[d].min(next.base[d]);
             hi[d] = hi[d].max(next.base[d]);
