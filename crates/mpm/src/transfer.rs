@@ -184,6 +184,17 @@ mod node4 {
                 self.store(&mut n);
                 n
             }
+            /// `i`, unchanged, but only once `self` is computed: an empty `asm!` that LLVM must
+            /// treat as a function of both (see `velocity_and_gradient`).
+            #[inline(always)]
+            pub fn then(self, mut i: usize) -> usize {
+                // SAFETY: an empty instruction sequence; it reads the register and returns `i`.
+                unsafe {
+                    core::arch::asm!("/* {0} {1} */", inout(reg) i, in(xmm_reg) self.0,
+                        options(pure, nomem, nostack, preserves_flags));
+                }
+                i
+            }
             /// The SSE register, for the 8-lane scatter (`wide`).
             #[inline(always)]
             pub fn raw(self) -> __m128 {
@@ -238,6 +249,11 @@ mod node4 {
             #[inline(always)]
             pub fn to_array(self) -> Node {
                 self.0
+            }
+            /// `i` (the ordering hint of the SSE form has no portable equivalent).
+            #[inline(always)]
+            pub fn then(self, i: usize) -> usize {
+                i
             }
         }
     }
@@ -1473,13 +1489,23 @@ fn velocity_and_gradient<const D: usize>(
     // The o = 0 terms of t_d add nothing and are left out (see `add_offset`).
     let mut vp = V4::zero();
     let mut t = [V4::zero(); 3];
+    // In 3D each row's node loads wait (`V4::then`, an empty `asm!`) for the previous row's sums
+    // into t_2: left free, LLVM computed all 27 node products before the sums and spilled most of
+    // them to the stack. An ordering hint only: the arithmetic is unchanged. (In 2D, with one node
+    // per row and no spills, the same hint cost instructions: measured.)
     for i in 0..3 {
         let mut si = V4::zero();
         for jj in 0..3 {
             let wij = wts.w[0][i] * wts.w[1][jj];
             let mut sij = V4::zero();
+            let row = i * s0 + jj * s1;
+            let row = if D == 3 && i + jj > 0 {
+                t[2].then(row)
+            } else {
+                row
+            };
             for k in 0..nk {
-                let at = i * s0 + jj * s1 + k;
+                let at = row + k;
                 debug_assert!(at < block.len());
                 // SAFETY: at ≤ 2·s0 + 2·s1 + nk − 1 = span − 1 < block.len() = span.
                 let node = V4::load(unsafe { block.get_unchecked(at) });
