@@ -184,6 +184,13 @@ mod node4 {
                 self.store(&mut n);
                 n
             }
+            /// All lanes equal to lane `K / 85` of `self` (`K` as the SSE shuffle's immediate).
+            #[inline(always)]
+            pub fn lane<const K: i32>(self) -> Self {
+                use core::arch::x86_64::_mm_shuffle_ps;
+                // SAFETY: the cfg above guarantees SSE.
+                Self(unsafe { _mm_shuffle_ps::<K>(self.0, self.0) })
+            }
             /// `i`, unchanged, but only once `self` is computed: an empty `asm!` that LLVM must
             /// treat as a function of both (see `velocity_and_gradient`).
             #[inline(always)]
@@ -249,6 +256,11 @@ mod node4 {
             #[inline(always)]
             pub fn to_array(self) -> Node {
                 self.0
+            }
+            /// All lanes equal to lane `K / 85` of `self` (`K` as the SSE shuffle's immediate).
+            #[inline(always)]
+            pub fn lane<const K: i32>(self) -> Self {
+                Self([self.0[(K / 85) as usize]; 4])
             }
             /// `i` (the ordering hint of the SSE form has no portable equivalent).
             #[inline(always)]
@@ -1484,6 +1496,7 @@ fn velocity_and_gradient<const D: usize>(
 ) -> (Vector<D>, Matrix<D>) {
     let nk = third_axis_len(D);
     let wk = third_axis_weights(&wts.w);
+    let wk4 = V4::load(&[wk[0], wk[1], wk[2], 0.0]);
     // v_p = Σ w·v_i, and t_d = Σ w·v_i·o_d per axis, summed inside out so each node costs one
     // product and two sums; then B = Σ w·v_i·(o − fx)ᵀ·dx = dx·(t_d − v_p·fx_d) column by column.
     // The o = 0 terms of t_d add nothing and are left out (see `add_offset`).
@@ -1497,6 +1510,7 @@ fn velocity_and_gradient<const D: usize>(
         let mut si = V4::zero();
         for jj in 0..3 {
             let wij = wts.w[0][i] * wts.w[1][jj];
+            let wrow = V4::splat(wij).mul(wk4);
             let mut sij = V4::zero();
             let row = i * s0 + jj * s1;
             let row = if D == 3 && i + jj > 0 {
@@ -1509,8 +1523,16 @@ fn velocity_and_gradient<const D: usize>(
                 debug_assert!(at < block.len());
                 // SAFETY: at ≤ 2·s0 + 2·s1 + nk − 1 = span − 1 < block.len() = span.
                 let node = V4::load(unsafe { block.get_unchecked(at) });
-                let w = if D == 3 { wij * wk[k] } else { wij };
-                let wv = node.mul(V4::splat(w));
+                let w = if D == 3 {
+                    match k {
+                        0 => wrow.lane::<0>(),
+                        1 => wrow.lane::<85>(),
+                        _ => wrow.lane::<170>(),
+                    }
+                } else {
+                    V4::splat(wij)
+                };
+                let wv = node.mul(w);
                 sij = if k == 0 { wv } else { sij.add(wv) };
                 if D == 3 {
                     t[2] = add_offset(t[2], wv, k);
