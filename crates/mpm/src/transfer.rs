@@ -184,6 +184,19 @@ mod node4 {
                 self.store(&mut n);
                 n
             }
+            /// Bit l set where lane l is finite: one mask, compare and move for all lanes.
+            #[inline(always)]
+            pub fn finite_lanes(self) -> i32 {
+                use core::arch::x86_64::{
+                    _mm_and_ps, _mm_castsi128_ps, _mm_cmplt_ps, _mm_movemask_ps, _mm_set1_epi32,
+                };
+                // SAFETY: the cfg above guarantees SSE (and SSE2, part of x86-64).
+                unsafe {
+                    let abs = _mm_and_ps(self.0, _mm_castsi128_ps(_mm_set1_epi32(0x7fff_ffff)));
+                    // |v| < ∞ is false for ±∞ and for NaN.
+                    _mm_movemask_ps(_mm_cmplt_ps(abs, _mm_set1_ps(f32::INFINITY)))
+                }
+            }
             /// All lanes equal to lane `K / 85` of `self` (`K` as the SSE shuffle's immediate).
             #[inline(always)]
             pub fn lane<const K: i32>(self) -> Self {
@@ -261,6 +274,15 @@ mod node4 {
             #[inline(always)]
             pub fn lane<const K: i32>(self) -> Self {
                 Self([self.0[(K / 85) as usize]; 4])
+            }
+            /// Bit l set where lane l is finite.
+            #[inline(always)]
+            pub fn finite_lanes(self) -> i32 {
+                let mut m = 0;
+                for l in 0..4 {
+                    m |= (self.0[l].is_finite() as i32) << l;
+                }
+                m
             }
             /// `i` (the ordering hint of the SSE form has no portable equivalent).
             #[inline(always)]
@@ -1441,7 +1463,7 @@ fn gather_chunk_body<const D: usize>(
     for p in 0..n {
         let wts = all_wts[p];
         let block = stencil_block(nodes, grid_index(&wts.base, lo_g, strides), span);
-        let (vp, b) = velocity_and_gradient(ctx, block, &wts, s0, s1);
+        let (vp, b, vp_finite) = velocity_and_gradient(ctx, block, &wts, s0, s1);
         if fixed[p] {
             vs[p] = Vector::zeros();
             cs[p] = Matrix::zeros();
@@ -1457,7 +1479,7 @@ fn gather_chunk_body<const D: usize>(
         }
         let x = &xs[p];
         let (next, in_range) = weights_in_range(x, ctx.inv_dx);
-        check_finite(ctx, x, in_range, &vp, start + p)?;
+        check_finite(ctx, x, in_range, vp_finite, start + p)?;
         all_wts[p] = next;
         // In range, base + 2 cannot overflow, and base ∉ [0, n − 3] is one unsigned comparison
         // per axis, base ≥ max(n − 2, 0) as u64 (a negative base wraps to a large one); otherwise
@@ -1485,7 +1507,8 @@ fn gather_chunk_body<const D: usize>(
 }
 
 /// The particle's new velocity v_p = Σ w·v_i and B = Σ w·v_i·(x_i − x_p)ᵀ from the nodes of its
-/// stencil (`block`, whose first two axes have strides `s0` and `s1`).
+/// stencil (`block`, whose first two axes have strides `s0` and `s1`), and whether v_p is finite
+/// (tested on its vector register, for [`check_finite`]).
 #[inline(always)]
 fn velocity_and_gradient<const D: usize>(
     ctx: &StepContext<'_, D>,
@@ -1493,7 +1516,7 @@ fn velocity_and_gradient<const D: usize>(
     wts: &Weights<D>,
     s0: usize,
     s1: usize,
-) -> (Vector<D>, Matrix<D>) {
+) -> (Vector<D>, Matrix<D>, bool) {
     let nk = third_axis_len(D);
     let wk = third_axis_weights(&wts.w);
     let wk4 = V4::load(&[wk[0], wk[1], wk[2], 0.0]);
@@ -1544,6 +1567,7 @@ fn velocity_and_gradient<const D: usize>(
         vp = if i == 0 { si } else { vp.add(si) };
         t[0] = add_offset(t[0], si, i);
     }
+    let vp_finite = vp.finite_lanes() & ((1 << D) - 1) == (1 << D) - 1;
     let vp = vp.to_array();
     let t = t.map(V4::to_array);
     let vp = Vector::<D>::from_fn(|d, _| vp[d]);
@@ -1553,7 +1577,7 @@ fn velocity_and_gradient<const D: usize>(
             b[(r, d)] = (t[d][r] - vp[r] * wts.fx[d]) * ctx.dx;
         }
     }
-    (vp, b)
+    (vp, b, vp_finite)
 }
 
 /// F ← F + (dt·C)·F as a compensated sum (Fast2Sum, entry by entry): returns the rounded sum and
@@ -1579,17 +1603,18 @@ fn updated_f<const D: usize>(
     (s, lo)
 }
 
-/// The error for a non-finite position `x` or velocity `vp` of `particle` after its update;
-/// `x_finite` says that `x` is already known to be finite (see [`weights_in_range`]).
+/// The error for a non-finite position `x` or velocity of `particle` after its update; `x_finite`
+/// says that `x` is already known to be finite (see [`weights_in_range`]), `vp_finite` whether the
+/// velocity is.
 #[inline(always)]
 fn check_finite<const D: usize>(
     ctx: &StepContext<'_, D>,
     x: &Position<D>,
     x_finite: bool,
-    vp: &Vector<D>,
+    vp_finite: bool,
     particle: usize,
 ) -> Result<(), SimError> {
-    if !(x_finite || x.iter().all(|c| c.is_finite())) || !vp.iter().all(|c| c.is_finite()) {
+    if !(x_finite || x.iter().all(|c| c.is_finite())) || !vp_finite {
         return Err(SimError::NonFinite {
             step: ctx.step,
             time: ctx.time,
