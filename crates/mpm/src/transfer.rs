@@ -63,7 +63,7 @@ pub fn weights<const D: usize>(x: &Position<D>, inv_dx: f64) -> Weights<D> {
 /// than the scalar code and lane shuffles LLVM made of per-axis arrays of three. Each lane does the
 /// operations of the scalar formulas in the same order, so the results are the same bits.
 #[inline(always)]
-pub fn weights_in_range<const D: usize>(x: &Position<D>, inv_dx: f64) -> (Weights<D>, bool) {
+fn weights_in_range<const D: usize>(x: &Position<D>, inv_dx: f64) -> (Weights<D>, bool) {
     // The f64 lanes worked on: the axes, and in 3D a fourth, unused one, to fill an AVX register.
     let n = if D == 3 { 4 } else { D };
     let mut xs = [0.0f64; 4];
