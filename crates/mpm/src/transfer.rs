@@ -52,42 +52,66 @@ pub fn stencil_base<const D: usize>(x: &Position<D>, inv_dx: f64) -> [i64; D] {
 /// Weights of the particle at `x`.
 #[inline(always)]
 pub fn weights<const D: usize>(x: &Position<D>, inv_dx: f64) -> Weights<D> {
-    // Axis by axis in separate loops over small arrays, so that LLVM runs each loop on all axes
-    // at once (SSE2: two f64 or four f32 lanes).
-    let mut xs = [0.0f64; D];
-    let mut v = [0.0f64; D];
-    for d in 0..D {
-        xs[d] = x[d] * inv_dx;
+    weights_in_range(x, inv_dx).0
+}
+
+/// [`weights`], and whether |x/dx − 0.5| < 10⁹ on every axis, which implies a finite `x` (so that
+/// grid-to-particle need not test it again).
+///
+/// Written lane by lane on arrays of four (the axes, padded: in 3D one AVX register of f64, then
+/// one SSE register of f32), so that every step below is one SIMD instruction for all axes rather
+/// than the scalar code and lane shuffles LLVM made of per-axis arrays of three. Each lane does the
+/// operations of the scalar formulas in the same order, so the results are the same bits.
+#[inline(always)]
+fn weights_in_range<const D: usize>(x: &Position<D>, inv_dx: f64) -> (Weights<D>, bool) {
+    // The f64 lanes worked on: the axes, and in 3D a fourth, unused one, to fill an AVX register.
+    let n = if D == 3 { 4 } else { D };
+    let mut xs = [0.0f64; 4];
+    let mut v = [0.0f64; 4];
+    for d in 0..n {
+        xs[d] = (if d < D { x[d] } else { 0.0 }) * inv_dx;
         v[d] = xs[d] - 0.5;
     }
+    // Every lane tested, without a branch per axis.
+    let mut in_range = true;
+    for d in 0..n {
+        in_range &= v[d].abs() < 1e9;
+    }
+    // ⌊v⌋ per lane, as an f64 (exact: an integer below 2⁵³) and as the base index.
+    let mut fl = [0.0f64; 4];
     let mut base = [0i64; D];
-    if v.iter().all(|v| v.abs() < 1e9) {
+    if in_range {
         // The common case: a 32-bit truncation is exact, and vectorizes.
-        let mut t = [0i32; D];
-        for d in 0..D {
+        for d in 0..n {
             // SAFETY: |v| < 1e9 (so not NaN) fits an i32.
-            t[d] = unsafe { v[d].to_int_unchecked::<i32>() };
+            let t = unsafe { v[d].to_int_unchecked::<i32>() } as f64;
+            fl[d] = if t > v[d] { t - 1.0 } else { t };
         }
         for d in 0..D {
-            base[d] = (t[d] - ((t[d] as f64) > v[d]) as i32) as i64;
+            // SAFETY: ⌊v⌋ with |v| < 1e9 fits an i32.
+            base[d] = unsafe { fl[d].to_int_unchecked::<i32>() } as i64;
         }
     } else {
         for d in 0..D {
             base[d] = floor_i64(v[d]);
+            fl[d] = base[d] as f64;
         }
     }
-    let mut fx = Vector::<D>::zeros();
-    for d in 0..D {
-        fx[d] = (xs[d] - base[d] as f64) as Real;
+    let mut f = [0.0 as Real; 4];
+    for d in 0..4 {
+        f[d] = (xs[d] - fl[d]) as Real;
     }
-    let mut w = [[0.0 as Real; 3]; D];
-    for d in 0..D {
-        let f = fx[d];
-        w[d][0] = 0.5 * (1.5 - f) * (1.5 - f);
-        w[d][1] = 0.75 - (f - 1.0) * (f - 1.0);
-        w[d][2] = 0.5 * (f - 0.5) * (f - 0.5);
+    // The three weights of every axis at once (lanes beyond D are discarded).
+    let (mut w0, mut w1, mut w2) = ([0.0 as Real; 4], [0.0 as Real; 4], [0.0 as Real; 4]);
+    for d in 0..4 {
+        let f = f[d];
+        w0[d] = 0.5 * (1.5 - f) * (1.5 - f);
+        w1[d] = 0.75 - (f - 1.0) * (f - 1.0);
+        w2[d] = 0.5 * (f - 0.5) * (f - 0.5);
     }
-    Weights { base, fx, w }
+    let fx = Vector::<D>::from_fn(|d, _| f[d]);
+    let w = std::array::from_fn(|d| [w0[d], w1[d], w2[d]]);
+    (Weights { base, fx, w }, in_range)
 }
 
 /// Four-lane node arithmetic for the stencil loops.
@@ -160,6 +184,37 @@ mod node4 {
                 self.store(&mut n);
                 n
             }
+            /// Bit l set where lane l is finite: one mask, compare and move for all lanes.
+            #[inline(always)]
+            pub fn finite_lanes(self) -> i32 {
+                use core::arch::x86_64::{
+                    _mm_and_ps, _mm_castsi128_ps, _mm_cmplt_ps, _mm_movemask_ps, _mm_set1_epi32,
+                };
+                // SAFETY: the cfg above guarantees SSE (and SSE2, part of x86-64).
+                unsafe {
+                    let abs = _mm_and_ps(self.0, _mm_castsi128_ps(_mm_set1_epi32(0x7fff_ffff)));
+                    // |v| < ∞ is false for ±∞ and for NaN.
+                    _mm_movemask_ps(_mm_cmplt_ps(abs, _mm_set1_ps(f32::INFINITY)))
+                }
+            }
+            /// All lanes equal to lane `K / 85` of `self` (`K` as the SSE shuffle's immediate).
+            #[inline(always)]
+            pub fn lane<const K: i32>(self) -> Self {
+                use core::arch::x86_64::_mm_shuffle_ps;
+                // SAFETY: the cfg above guarantees SSE.
+                Self(unsafe { _mm_shuffle_ps::<K>(self.0, self.0) })
+            }
+            /// `i`, unchanged, but only once `self` is computed: an empty `asm!` that LLVM must
+            /// treat as a function of both (see `velocity_and_gradient`).
+            #[inline(always)]
+            pub fn then(self, mut i: usize) -> usize {
+                // SAFETY: an empty instruction sequence; it reads the register and returns `i`.
+                unsafe {
+                    core::arch::asm!("/* {0} {1} */", inout(reg) i, in(xmm_reg) self.0,
+                        options(pure, nomem, nostack, preserves_flags));
+                }
+                i
+            }
             /// The SSE register, for the 8-lane scatter (`wide`).
             #[inline(always)]
             pub fn raw(self) -> __m128 {
@@ -214,6 +269,25 @@ mod node4 {
             #[inline(always)]
             pub fn to_array(self) -> Node {
                 self.0
+            }
+            /// All lanes equal to lane `K / 85` of `self` (`K` as the SSE shuffle's immediate).
+            #[inline(always)]
+            pub fn lane<const K: i32>(self) -> Self {
+                Self([self.0[(K / 85) as usize]; 4])
+            }
+            /// Bit l set where lane l is finite.
+            #[inline(always)]
+            pub fn finite_lanes(self) -> i32 {
+                let mut m = 0;
+                for l in 0..4 {
+                    m |= (self.0[l].is_finite() as i32) << l;
+                }
+                m
+            }
+            /// `i` (the ordering hint of the SSE form has no portable equivalent).
+            #[inline(always)]
+            pub fn then(self, i: usize) -> usize {
+                i
             }
         }
     }
@@ -1365,6 +1439,8 @@ fn gather_chunk_body<const D: usize>(
     let span = 2 * s0 + 2 * s1 + nk;
     let mut lo = [i64::MAX; D];
     let mut hi = [i64::MIN; D];
+    // The first stencil base per axis that leaves the domain (see the test below).
+    let base_limit: [u64; D] = std::array::from_fn(|d| (ctx.domain_nodes[d] - 2).max(0) as u64);
     let GatherChunk {
         start,
         x: xs,
@@ -1387,7 +1463,7 @@ fn gather_chunk_body<const D: usize>(
     for p in 0..n {
         let wts = all_wts[p];
         let block = stencil_block(nodes, grid_index(&wts.base, lo_g, strides), span);
-        let (vp, b) = velocity_and_gradient(ctx, block, &wts, s0, s1);
+        let (vp, b, vp_finite) = velocity_and_gradient(ctx, block, &wts, s0, s1);
         if fixed[p] {
             vs[p] = Vector::zeros();
             cs[p] = Matrix::zeros();
@@ -1402,10 +1478,26 @@ fn gather_chunk_body<const D: usize>(
             }
         }
         let x = &xs[p];
-        check_finite(ctx, x, &vp, start + p)?;
-        let next = weights(x, ctx.inv_dx);
+        let (next, in_range) = weights_in_range(x, ctx.inv_dx);
+        check_finite(ctx, x, in_range, vp_finite, start + p)?;
         all_wts[p] = next;
-        check_in_domain(ctx, x, &next.base, start + p)?;
+        // In range, base + 2 cannot overflow, and base ∉ [0, n − 3] is one unsigned comparison
+        // per axis, base ≥ max(n − 2, 0) as u64 (a negative base wraps to a large one); otherwise
+        // the full test decides.
+        // (In 3D as one vector test of all axes, in 2D one branch per axis: the fewer instructions
+        // for each, measured.)
+        let outside = if D == 3 {
+            let mut outside = false;
+            for d in 0..D {
+                outside |= next.base[d] as u64 >= base_limit[d];
+            }
+            outside
+        } else {
+            (0..D).any(|d| next.base[d] as u64 >= base_limit[d])
+        };
+        if !in_range || outside {
+            check_in_domain(ctx, x, &next.base, start + p)?;
+        }
         for d in 0..D {
             lo[d] = lo[d].min(next.base[d]);
             hi[d] = hi[d].max(next.base[d]);
@@ -1415,7 +1507,8 @@ fn gather_chunk_body<const D: usize>(
 }
 
 /// The particle's new velocity v_p = Σ w·v_i and B = Σ w·v_i·(x_i − x_p)ᵀ from the nodes of its
-/// stencil (`block`, whose first two axes have strides `s0` and `s1`).
+/// stencil (`block`, whose first two axes have strides `s0` and `s1`), and whether v_p is finite
+/// (tested on its vector register, for [`check_finite`]).
 #[inline(always)]
 fn velocity_and_gradient<const D: usize>(
     ctx: &StepContext<'_, D>,
@@ -1423,26 +1516,46 @@ fn velocity_and_gradient<const D: usize>(
     wts: &Weights<D>,
     s0: usize,
     s1: usize,
-) -> (Vector<D>, Matrix<D>) {
+) -> (Vector<D>, Matrix<D>, bool) {
     let nk = third_axis_len(D);
     let wk = third_axis_weights(&wts.w);
+    let wk4 = V4::load(&[wk[0], wk[1], wk[2], 0.0]);
     // v_p = Σ w·v_i, and t_d = Σ w·v_i·o_d per axis, summed inside out so each node costs one
     // product and two sums; then B = Σ w·v_i·(o − fx)ᵀ·dx = dx·(t_d − v_p·fx_d) column by column.
     // The o = 0 terms of t_d add nothing and are left out (see `add_offset`).
     let mut vp = V4::zero();
     let mut t = [V4::zero(); 3];
+    // In 3D each row's node loads wait (`V4::then`, an empty `asm!`) for the previous row's sums
+    // into t_2: left free, LLVM computed all 27 node products before the sums and spilled most of
+    // them to the stack. An ordering hint only: the arithmetic is unchanged. (In 2D, with one node
+    // per row and no spills, the same hint cost instructions: measured.)
     for i in 0..3 {
         let mut si = V4::zero();
         for jj in 0..3 {
             let wij = wts.w[0][i] * wts.w[1][jj];
+            let wrow = V4::splat(wij).mul(wk4);
             let mut sij = V4::zero();
+            let row = i * s0 + jj * s1;
+            let row = if D == 3 && i + jj > 0 {
+                t[2].then(row)
+            } else {
+                row
+            };
             for k in 0..nk {
-                let at = i * s0 + jj * s1 + k;
+                let at = row + k;
                 debug_assert!(at < block.len());
                 // SAFETY: at ≤ 2·s0 + 2·s1 + nk − 1 = span − 1 < block.len() = span.
                 let node = V4::load(unsafe { block.get_unchecked(at) });
-                let w = if D == 3 { wij * wk[k] } else { wij };
-                let wv = node.mul(V4::splat(w));
+                let w = if D == 3 {
+                    match k {
+                        0 => wrow.lane::<0>(),
+                        1 => wrow.lane::<85>(),
+                        _ => wrow.lane::<170>(),
+                    }
+                } else {
+                    V4::splat(wij)
+                };
+                let wv = node.mul(w);
                 sij = if k == 0 { wv } else { sij.add(wv) };
                 if D == 3 {
                     t[2] = add_offset(t[2], wv, k);
@@ -1454,6 +1567,7 @@ fn velocity_and_gradient<const D: usize>(
         vp = if i == 0 { si } else { vp.add(si) };
         t[0] = add_offset(t[0], si, i);
     }
+    let vp_finite = vp.finite_lanes() & ((1 << D) - 1) == (1 << D) - 1;
     let vp = vp.to_array();
     let t = t.map(V4::to_array);
     let vp = Vector::<D>::from_fn(|d, _| vp[d]);
@@ -1463,7 +1577,7 @@ fn velocity_and_gradient<const D: usize>(
             b[(r, d)] = (t[d][r] - vp[r] * wts.fx[d]) * ctx.dx;
         }
     }
-    (vp, b)
+    (vp, b, vp_finite)
 }
 
 /// F ← F + (dt·C)·F as a compensated sum (Fast2Sum, entry by entry): returns the rounded sum and
@@ -1489,15 +1603,18 @@ fn updated_f<const D: usize>(
     (s, lo)
 }
 
-/// The error for a non-finite position `x` or velocity `vp` of `particle` after its update.
+/// The error for a non-finite position `x` or velocity of `particle` after its update; `x_finite`
+/// says that `x` is already known to be finite (see [`weights_in_range`]), `vp_finite` whether the
+/// velocity is.
 #[inline(always)]
 fn check_finite<const D: usize>(
     ctx: &StepContext<'_, D>,
     x: &Position<D>,
-    vp: &Vector<D>,
+    x_finite: bool,
+    vp_finite: bool,
     particle: usize,
 ) -> Result<(), SimError> {
-    if !x.iter().all(|c| c.is_finite()) || !vp.iter().all(|c| c.is_finite()) {
+    if !(x_finite || x.iter().all(|c| c.is_finite())) || !vp_finite {
         return Err(SimError::NonFinite {
             step: ctx.step,
             time: ctx.time,
