@@ -206,10 +206,10 @@ def phases():
     p9.append(point("human", "dx", 0.05, [2, 2, 6], "thesis", 0.2))
     # 10. The per-time floor over 1.2 s in 2D (does the qualitative gait, walks on or stalls,
     #     survive the resolution?): every design at the `accurate` preset's lattice and at the
-    #     thesis's, then the human design at 22 rows.
+    #     thesis's, then every design at 22 rows (the reference the 0.2 s ranking used).
     p10 = [point(d, "rows", 0.1, [2, 2, 8], "thesis", 1.2) for d in names]
     p10 += [point(d, "thesis", 0.1, thesis, "thesis", 1.2) for d in names]
-    p10.append(point("human", "rows", 0.1, [2, 2, 12], "thesis", 1.2))
+    p10 += [point(d, "rows", 0.1, [2, 2, 12], "thesis", 1.2) for d in names]
     # 11. The per-time floor in 3D (half the strip against the mirror plane, which moves the human
     #     design's distance by 2e-6 relative): does 2D at the `accurate` lattice predict 3D at the
     #     same lattice? The human design, the two designs that break the height rule in 3D at
