@@ -218,6 +218,7 @@ def phases():
     p11 = [point(d, "rows", 0.1, [2, 2, 8], "thesis", 0.2, dim=3) for d in first]
     p11 += [point(d, "thesis", 0.1, thesis, "thesis", 0.2, dim=3) for d in first]
     p11 += [point(d, "rows", 0.1, [2, 2, 8], "thesis", 0.2, dim=3) for d in names if d not in first]
+    p11 += [point(d, "thesis", 0.1, thesis, "thesis", 0.2, dim=3) for d in names if d not in first]
     for i, p in enumerate((p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11), start=1):
         out[i] = p
     return out
