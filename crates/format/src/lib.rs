@@ -879,9 +879,14 @@ pub struct RunInfo {
 }
 
 impl RunInfo {
+    /// A multi-fidelity run's high-fidelity dimension (`high_fidelity_dim`); None for any other run.
+    pub fn high_fidelity_dim(&self) -> Option<u64> {
+        self.extra.get("high_fidelity_dim").and_then(|v| v.as_u64())
+    }
+
     /// True for a multi-fidelity run (it records `high_fidelity_dim`).
     pub fn is_multi_fidelity(&self) -> bool {
-        self.extra.contains_key("high_fidelity_dim")
+        self.high_fidelity_dim().is_some()
     }
 
     /// True for a multi-objective run (`"multi_objective": true`).

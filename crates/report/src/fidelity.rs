@@ -58,15 +58,10 @@ pub(crate) fn multi_fidelity_section(
         let Some(points) = fidelity_points(&records) else {
             continue;
         };
-        let high_name = match r
+        let high_name = r
             .info
-            .extra
-            .get("high_fidelity_dim")
-            .and_then(|v| v.as_u64())
-        {
-            Some(d) => format!("{d}D"),
-            None => "high".into(),
-        };
+            .high_fidelity_dim()
+            .map_or_else(|| "high".into(), |d| format!("{d}D"));
         let what = format!("{} seed {}", r.info.label, r.info.seed);
         let slug: String = r
             .path

@@ -104,8 +104,7 @@ impl RobotObjectives {
                 .iter()
                 .zip(values)
                 .map(|(o, x)| {
-                    let simulated = matches!(o.measure, Measure::Distance | Measure::Robust);
-                    if broke_rule && !simulated {
+                    if broke_rule && !o.simulated() {
                         f64::INFINITY
                     } else {
                         o.minimised(*x)
