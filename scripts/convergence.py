@@ -22,14 +22,14 @@ load; the wall time is recorded too but only as an indication.
 
 import argparse
 import csv
-import json
-import math
 import os
 import shlex
 import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
+
+from walker_study import central_rise, read_trajectory, simulate_once, spearman
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "results", "convergence")
@@ -238,43 +238,20 @@ def row_point(r):
                  int(r["dim"]))
 
 
-def read_trajectory(path):
-    with open(path) as f:
-        rows = list(csv.reader(f))
-    header, data = rows[0], [[float(v) for v in r] for r in rows[1:]]
-    return header, data
-
-
-# The walker falls onto the floor for its first ~30 ms; the rise is measured after it has landed.
-LANDED_S = 0.05
-
-
-def central_rise_um(header, data):
-    """The central segment's highest mean height after landing, above its height at t = 0 (what
-    the thesis's height rule compares with 6.6 um), in um: negative while it stays below."""
-    zc = header.index("seg4_z_mm")
-    return 1e3 * (max(r[zc] for r in data if r[0] >= LANDED_S) - data[0][zc])
-
-
 def simulate(p):
     out_dir = os.path.join(SCRATCH, key(p).replace("|", "_"))
     args = command(p)
     args[0] = BIN
     start = time.time()
     # A finished simulation whose row was not written (the study stopped in between) is only
-    # read again: summary.json is written last, so its presence means the run completed.
-    # A simulation of this point still running from an earlier, stopped study: wait for it.
+    # read again (`simulate_once`). A simulation of this point still running from an earlier,
+    # stopped study: wait for it.
     while subprocess.run(["pgrep", "-f", f"convergence-scratch/{os.path.basename(out_dir)}$"],
                          stdout=subprocess.DEVNULL).returncode == 0:
         time.sleep(10)
-    if not os.path.exists(os.path.join(out_dir, "summary.json")):
-        res = subprocess.run(["nice", "-n", "10"] + args + ["-q", "--out", out_dir],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"{shlex.join(command(p))}: {res.stderr.strip()}")
-    s = json.load(open(os.path.join(out_dir, "summary.json")))
+    s = simulate_once(args + ["-q"], out_dir, nice=True)
     header, data = read_trajectory(os.path.join(out_dir, "trajectory.csv"))
-    rise_um = central_rise_um(header, data)
+    rise_um, _ = central_rise(header, data)
     if p["design"] == "human" and p["dim"] == 2 and p["duration_s"] > 1.0:
         yc, zc = header.index("seg4_y_mm"), header.index("seg4_z_mm")
         keep = os.path.join(OUT, "trajectories", key(p).replace("|", "_") + ".csv")
@@ -380,28 +357,6 @@ def richardson(h, f):
     p = 0.5 * (lo + hi)
     c = d2 / (h2**p - h3**p)
     return f3 - c * h3**p, p
-
-
-def spearman(a, b):
-    def ranks(x):
-        order = sorted(range(len(x)), key=lambda i: x[i])
-        r = [0.0] * len(x)
-        i = 0
-        while i < len(order):
-            j = i
-            while j + 1 < len(order) and x[order[j + 1]] == x[order[i]]:
-                j += 1
-            for k in range(i, j + 1):
-                r[order[k]] = 0.5 * (i + j)
-            i = j + 1
-        return r
-    ra, rb = ranks(a), ranks(b)
-    n = len(a)
-    ma, mb = sum(ra) / n, sum(rb) / n
-    cov = sum((x - ma) * (y - mb) for x, y in zip(ra, rb))
-    va = math.sqrt(sum((x - ma) ** 2 for x in ra))
-    vb = math.sqrt(sum((y - mb) ** 2 for y in rb))
-    return cov / (va * vb)
 
 
 def report(args):
@@ -530,12 +485,42 @@ def report(args):
             rho = spearman([sel[d] for d in common], [ref[d] for d in common])
             err = max(abs(sel[d] / ref[d] - 1) for d in common)
             w(f'| dx {c[0]:g}, [{c[1].replace("x", ", ")}], dt {c[2]} | {len(common)} | {rho:.3f} | {100 * err:.1f}% |')
+    two_against_three(rows, w)
     text = "\n".join(lines) + "\n"
     with open(os.path.join(OUT, "tables.md"), "w") as f:
         f.write(text)
     print(text)
     if not FLOOR:  # the figure is the stick floor's study
         figure()
+
+
+def two_against_three(rows, w):
+    """Per lattice with 3D points at 0.2 s: do 2D and 3D agree on the height rule's verdict, and
+    how do they rank the designs that complete in both?"""
+    points = {}
+    for r in rows:
+        if r["duration_s"] == "0.2" and float(r["dx_mm"]) == 0.1 and r["dt"] == "thesis":
+            points.setdefault(r["per_cell"], {}).setdefault(r["dim"], {})[r["design"]] = r
+    lattices = [pc for pc in sorted(points, key=lambda pc: [int(v) for v in pc.split("x")])
+                if "3" in points[pc] and "2" in points[pc]]
+    if not lattices:
+        return
+    w("")
+    w("#### 2D against 3D at 0.2 s (dx 0.1 mm, thesis dt)")
+    w("")
+    w("| lattice | designs in both | same height verdict | complete in both | Spearman of their distances | 3D / 2D − 1 |")
+    w("|---|---|---|---|---|---|")
+    for pc in lattices:
+        two, three = points[pc]["2"], points[pc]["3"]
+        common = [d for d, _ in DESIGNS if d in two and d in three]
+        same = sum(two[d]["breaks_height_rule"] == three[d]["breaks_height_rule"] for d in common)
+        ok = [d for d in common if two[d]["breaks_height_rule"] == three[d]["breaks_height_rule"] == "0"]
+        d2 = [float(two[d]["distance_mm"]) for d in ok]
+        d3 = [float(three[d]["distance_mm"]) for d in ok]
+        rho = f"{spearman(d2, d3):.2f}" if len(ok) >= 3 else "–"
+        rel = [100 * (y / x - 1) for x, y in zip(d2, d3)]
+        spread = f"{min(rel):+.1f}% to {max(rel):+.1f}%" if rel else "–"
+        w(f"| [{pc.replace('x', ', ')}] | {len(common)} | {same} | {len(ok)} | {rho} | {spread} |")
 
 
 def figure():

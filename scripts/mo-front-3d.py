@@ -24,10 +24,11 @@ import argparse
 import csv
 import json
 import os
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+from walker_study import simulate_once
 
 MODELS = {
     # name: (extra arguments, whether the run's own scenario is used)
@@ -90,12 +91,8 @@ def pooled_front(study: Path):
 
 
 def simulate(magevo, threads, duration, seed_dir, design, model, out):
-    summary = out / "summary.json"
-    if summary.is_file():
-        return json.loads(summary.read_text())
     extra, in_run = MODELS[model]
-    args = [magevo, "simulate", "-q", "--design", str(design), "--out", str(out)]
-    args += ["--threads", str(threads)] + extra
+    args = [magevo, "simulate", "-q", "--design", str(design), "--threads", str(threads)] + extra
     if duration is not None:
         args += ["--duration", str(duration)]
     if in_run:
@@ -103,10 +100,7 @@ def simulate(magevo, threads, duration, seed_dir, design, model, out):
     else:
         # The run's window and rules, the preset's physics.
         args += ["--set", "fitness.check_final_step=true"]
-    done = subprocess.run(args, capture_output=True, text=True)
-    if done.returncode != 0:
-        sys.exit(f"{' '.join(args)} failed:\n{done.stderr}")
-    return json.loads(summary.read_text())
+    return simulate_once(args, out)
 
 
 def main():
@@ -145,7 +139,10 @@ def main():
             for study, name, model, seed_dir, design, out in jobs
         }
         for key, fut in futures.items():
-            results[key] = fut.result()
+            try:
+                results[key] = fut.result()
+            except RuntimeError as e:
+                sys.exit(str(e))
             s = results[key]
             print(f"{key[0]} {key[1]} {key[2]}: {s['fitness_mm']:.4f} mm ({s['termination_reason']}, {s['wall_s']:.0f} s)")
     for study, rows in tables.items():

@@ -6,9 +6,10 @@ segments) from a seeded generator, and each is simulated by `magevo simulate` in
 one preset (default `thesis`, the default of simulate and verify), the 3D runs on half of the
 strip against the mirror plane (`domain.mirror_x=on`, which moves the distance by 2e-6 relative
 on the human design, docs/keys.md). The table OUT/points.csv has one row per design (its values,
-each model's fitness, distance and reason); OUT/summary.txt gives, over the designs that
-complete in both models, the Spearman rank correlation of the distances, and how many designs
-fail a rule in one model and not the other.
+each model's fitness, distance, reason and the central segment's rise after landing);
+OUT/summary.txt gives how many designs end each way in each model, and over the designs that
+complete in both the Spearman and Pearson correlations of the distances, their differences, and
+the range of the central segment's rise (how far below the height rule's limit they stay).
 
 Every simulation goes to OUT/<design>/<model>/ and is skipped when its summary.json exists, so an
 interrupted study continues where it stopped.
@@ -19,54 +20,55 @@ interrupted study continues where it stopped.
 
 import argparse
 import csv
-import json
 import os
 import random
-import subprocess
 import sys
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+from walker_study import central_rise, pearson, read_trajectory, simulate_once, spearman
 
 MODELS = {"2d": ["--dim", "2"], "3d": ["--dim", "3", "--set", "domain.mirror_x=on"]}
 
 
-def ranks(values):
-    """Ranks from 1, ties given their mean rank."""
-    order = sorted(range(len(values)), key=lambda i: values[i])
-    r = [0.0] * len(values)
-    i = 0
-    while i < len(order):
-        j = i
-        while j + 1 < len(order) and values[order[j + 1]] == values[order[i]]:
-            j += 1
-        for k in range(i, j + 1):
-            r[order[k]] = (i + j) / 2 + 1
-        i = j + 1
-    return r
-
-
-def spearman(a, b):
-    ra, rb = ranks(a), ranks(b)
-    n = len(a)
-    ma, mb = sum(ra) / n, sum(rb) / n
-    cov = sum((x - ma) * (y - mb) for x, y in zip(ra, rb))
-    va = sum((x - ma) ** 2 for x in ra)
-    vb = sum((y - mb) ** 2 for y in rb)
-    return cov / (va * vb) ** 0.5
-
-
 def simulate(a, design, model, out):
-    summary = out / "summary.json"
-    if summary.is_file():
-        return json.loads(summary.read_text())
     args = [a.magevo, "simulate", "-q", "--preset", a.preset, "--design", ",".join(repr(v) for v in design)]
-    args += ["--out", str(out)] + MODELS[model]
+    args += MODELS[model]
     if a.duration is not None:
         args += ["--duration", str(a.duration)]
-    done = subprocess.run(args, capture_output=True, text=True)
-    if done.returncode != 0:
-        sys.exit(f"{' '.join(args)} failed:\n{done.stderr}")
-    return json.loads(summary.read_text())
+    s = simulate_once(args, out)
+    s["rise_um"], _ = central_rise(*read_trajectory(out / "trajectory.csv"))
+    return s
+
+
+def summary_lines(a, names, results):
+    """The summary of the study: outcomes per model, then the designs completing in both."""
+    reason = {(n, m): results[(n, m)]["termination_reason"] for n in names for m in MODELS}
+    pairs = Counter((reason[(n, "2d")], reason[(n, "3d")]) for n in names)
+    lines = [
+        f"{a.designs} random designs (seed {a.seed}, components uniform in [-1, 1]), preset {a.preset}",
+        "outcomes (2D, 3D): " + ", ".join(f"{x} / {y}: {c}" for (x, y), c in sorted(pairs.items())),
+    ]
+    both = [n for n in names if all(reason[(n, m)] == "completed" for m in MODELS)]
+    only = {m: [n for n in names if reason[(n, m)] == "completed" and n not in both] for m in MODELS}
+    lines.append(f"complete in both models: {len(both)}; in 2D only: {len(only['2d'])}; in 3D only: {len(only['3d'])}")
+    if len(both) < 3:
+        return lines
+    d2 = [results[(n, "2d")]["distance_mm"] for n in both]
+    d3 = [results[(n, "3d")]["distance_mm"] for n in both]
+    diff = [y - x for x, y in zip(d2, d3)]
+    absd = sorted(abs(x) for x in diff)
+    median = (absd[(len(absd) - 1) // 2] + absd[len(absd) // 2]) / 2
+    r2 = [results[(n, "2d")]["rise_um"] for n in both]
+    r3 = [results[(n, "3d")]["rise_um"] for n in both]
+    lines += [
+        f"Spearman correlation of the 2D and 3D distances over those {len(both)}: {spearman(d2, d3):.3f} (Pearson {pearson(d2, d3):.3f})",
+        f"their 2D distances: {min(d2):+.4f} to {max(d2):+.4f} mm",
+        f"3D - 2D distance: mean {sum(diff) / len(diff):+.4f} mm, median |3D - 2D| {median:.4f} mm, range {min(diff):+.4f} to {max(diff):+.4f} mm",
+        f"central segment's rise after landing: 2D {min(r2):.1f} to {max(r2):.1f} um, 3D {min(r3):.1f} to {max(r3):.1f} um, mean 3D - 2D {sum(y - x for x, y in zip(r2, r3)) / len(r2):+.1f} um",
+    ]
+    return lines
 
 
 def main():
@@ -91,7 +93,10 @@ def main():
         }
         results = {}
         for key, fut in futures.items():
-            s = fut.result()
+            try:
+                s = fut.result()
+            except RuntimeError as e:
+                sys.exit(str(e))
             results[key] = s
             print(f"{key[0]} {key[1]}: {s['fitness_mm']:.4f} mm ({s['termination_reason']}, {s['wall_s']:.0f} s)")
     path = a.out / "points.csv"
@@ -100,31 +105,16 @@ def main():
         w = csv.writer(f)
         header = ["design"] + [f"x{i + 1}" for i in range(18)]
         for model in MODELS:
-            header += [f"{model}_fitness_mm", f"{model}_distance_mm", f"{model}_reason"]
+            header += [f"{model}_fitness_mm", f"{model}_distance_mm", f"{model}_reason", f"{model}_rise_um"]
         w.writerow(header)
         for name, design in zip(names, designs):
             row = [name] + design
             for model in MODELS:
                 s = results[(name, model)]
-                row += [s["fitness_mm"], s["distance_mm"], s["termination_reason"]]
+                row += [s["fitness_mm"], s["distance_mm"], s["termination_reason"], f"{s['rise_um']:.3f}"]
             w.writerow(row)
     os.replace(tmp, path)
-    both = [n for n in names if all(results[(n, m)]["termination_reason"] == "completed" for m in MODELS)]
-    only = {
-        m: [n for n in names if results[(n, m)]["termination_reason"] == "completed" and n not in both]
-        for m in MODELS
-    }
-    lines = [
-        f"{a.designs} random designs (seed {a.seed}, components uniform in [-1, 1]), preset {a.preset}",
-        f"complete in both models: {len(both)}; in 2D only: {len(only['2d'])}; in 3D only: {len(only['3d'])}",
-    ]
-    if len(both) >= 3:
-        d2 = [results[(n, "2d")]["distance_mm"] for n in both]
-        d3 = [results[(n, "3d")]["distance_mm"] for n in both]
-        lines.append(f"Spearman correlation of the 2D and 3D distances over those {len(both)}: {spearman(d2, d3):.3f}")
-        diff = [y - x for x, y in zip(d2, d3)]
-        lines.append(f"3D - 2D distance: mean {sum(diff) / len(diff):+.4f} mm, range {min(diff):+.4f} to {max(diff):+.4f} mm")
-    text = "\n".join(lines) + "\n"
+    text = "\n".join(summary_lines(a, names, results)) + "\n"
     tmp = a.out / "summary.txt.tmp"
     tmp.write_text(text)
     os.replace(tmp, a.out / "summary.txt")

@@ -17,19 +17,16 @@ import glob
 import os
 import sys
 
+from walker_study import central_rise, read_trajectory
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-LANDED_S = 0.05
 
 
-def rise(path, dims):
-    with open(path) as f:
-        rows = list(csv.reader(f))
-    header, data = rows[0], [[float(v) for v in r] for r in rows[1:]]
-    zc = header.index("seg4_z_mm")
-    # A 3D run that the rule stopped before landing: its whole record.
-    after = [r for r in data if r[0] >= LANDED_S] or data[1:]
-    top = max(after, key=lambda r: r[zc])
-    return 1e3 * (top[zc] - data[0][zc]), top[0], data[-1][0]
+def rise(path):
+    """The central rise (um), the time of its highest point and the run's end time (s)."""
+    header, data = read_trajectory(path)
+    rise_um, at = central_rise(header, data)
+    return rise_um, at, data[-1][0]
 
 
 def main():
@@ -42,8 +39,8 @@ def main():
             continue
         with open(os.path.join(vdir, "verify.csv")) as f:
             v = [r for r in csv.DictReader(f) if r["rank"] == "1"][0]
-        r2, at2, end2 = rise(t2, 2)
-        r3, at3, end3 = rise(t3, 3)
+        r2, at2, end2 = rise(t2)
+        r3, at3, end3 = rise(t3)
         out.append(dict(run=os.path.relpath(run, os.path.join(ROOT, "results")), rise2=r2, at2=at2,
                         rise3=r3, at3=at3, end3=end3, reason=v["verify_reason"],
                         dist2=float(v["search_fitness_mm"]), dist3=float(v["verify_distance_mm"])))

@@ -1,0 +1,75 @@
+"""What the study scripts share: running `magevo simulate` once per output folder, reading a
+trajectory, the central segment's rise, and the Spearman rank correlation.
+
+Imported by scripts/convergence.py, scripts/random-2d-3d.py, scripts/mo-front-3d.py and
+scripts/rise-2d-3d.py (each run as `python3 scripts/NAME.py`, so this folder is on the path).
+"""
+
+import csv
+import json
+import os
+import subprocess
+
+# The walker falls onto the floor for its first ~30 ms; the rise is measured after it has landed.
+LANDED_S = 0.05
+
+
+def simulate_once(args, out, nice=False):
+    """`args` (a `magevo simulate` command line without `--out`) into the folder `out`, unless
+    an earlier call finished it: summary.json is written last, so its presence means the run
+    completed, and the study continues where it stopped. Returns the summary; raises
+    RuntimeError with the command and its error output when the simulation fails."""
+    summary = os.path.join(out, "summary.json")
+    if not os.path.exists(summary):
+        cmd = (["nice", "-n", "10"] if nice else []) + list(args) + ["--out", str(out)]
+        done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"{' '.join(map(str, args))} failed:\n{done.stderr.strip()}")
+    with open(summary) as f:
+        return json.load(f)
+
+
+def read_trajectory(path):
+    """A trajectory.csv as its header and rows of floats."""
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    return rows[0], [[float(v) for v in r] for r in rows[1:]]
+
+
+def central_rise(header, data):
+    """The central segment's highest mean height after landing (t >= LANDED_S) above its height
+    at t = 0, in um (what the thesis's height rule compares with 6.6 um; negative while it stays
+    below), and the time of that highest point. A run stopped before landing: its whole record."""
+    zc = header.index("seg4_z_mm")
+    after = [r for r in data if r[0] >= LANDED_S] or data[1:] or data
+    top = max(after, key=lambda r: r[zc])
+    return 1e3 * (top[zc] - data[0][zc]), top[0]
+
+
+def ranks(values):
+    """Ranks from 1, ties given their mean rank."""
+    order = sorted(range(len(values)), key=lambda i: values[i])
+    r = [0.0] * len(values)
+    i = 0
+    while i < len(order):
+        j = i
+        while j + 1 < len(order) and values[order[j + 1]] == values[order[i]]:
+            j += 1
+        for k in range(i, j + 1):
+            r[order[k]] = (i + j) / 2 + 1
+        i = j + 1
+    return r
+
+
+def pearson(a, b):
+    n = len(a)
+    ma, mb = sum(a) / n, sum(b) / n
+    cov = sum((x - ma) * (y - mb) for x, y in zip(a, b))
+    va = sum((x - ma) ** 2 for x in a)
+    vb = sum((y - mb) ** 2 for y in b)
+    return cov / (va * vb) ** 0.5
+
+
+def spearman(a, b):
+    """The Spearman rank correlation of two equally long sequences (ties at their mean rank)."""
+    return pearson(ranks(a), ranks(b))
