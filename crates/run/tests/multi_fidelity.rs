@@ -70,6 +70,31 @@ fn run(
     .unwrap()
 }
 
+/// Records what each generation's start announces.
+#[derive(Default)]
+struct Starts(Vec<(u64, usize, usize)>);
+
+impl RunObserver for Starts {
+    fn on_generation_start(&mut self, generation: u64, candidates: usize, confirmations: usize) {
+        self.0.push((generation, candidates, confirmations));
+    }
+}
+
+/// The progress message names the confirmations that share a generation's batch: none with the
+/// first generation, then the previous generation's `top`.
+#[test]
+fn a_generation_start_announces_the_confirmations_in_its_batch() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ex = LocalExecutor::new(2).unwrap();
+    let opts = OptimizeOptions {
+        out: tmp.path().join("run"),
+        ..Default::default()
+    };
+    let mut starts = Starts::default();
+    optimize(&experiment(3, &[]), &ex, &opts, &mut starts).unwrap();
+    assert_eq!(starts.0, vec![(0, 4, 0), (1, 4, 1), (2, 4, 1)]);
+}
+
 /// A log's lines without their wall times, which differ between equal runs.
 fn without_wall(path: &Path) -> Vec<String> {
     magevo_format::without_wall_times(&std::fs::read_to_string(path).unwrap())
