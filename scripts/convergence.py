@@ -98,10 +98,9 @@ def command(p):
         args += ["--set", f"time.cfl={p['dt']}"]
     if FLOOR:
         args += ["--set", f"boundary.floor={FLOOR}"]
-        if p["dim"] == 3:
-            # The friction floor's 3D points (phase 11) simulate half the strip; the stick
-            # floor's (phase 7) were specified before the mirror existed and keep the full strip.
-            args += ["--set", "domain.mirror_x=on"]
+    if p["dim"] == 3:
+        # Half the strip against the mirror plane (moves the human design's distance by 2e-6).
+        args += ["--set", "domain.mirror_x=on"]
     return args
 
 
@@ -210,8 +209,7 @@ def phases():
     p10 = [point(d, "rows", 0.1, [2, 2, 8], "thesis", 1.2) for d in names]
     p10 += [point(d, "thesis", 0.1, thesis, "thesis", 1.2) for d in names]
     p10 += [point(d, "rows", 0.1, [2, 2, 12], "thesis", 1.2) for d in names]
-    # 11. The per-time floor in 3D (half the strip against the mirror plane, which moves the human
-    #     design's distance by 2e-6 relative): does 2D at the `accurate` lattice predict 3D at the
+    # 11. The per-time floor in 3D: does 2D at the `accurate` lattice predict 3D at the
     #     same lattice? The human design, the two designs that break the height rule in 3D at
     #     the thesis's lattice, and one that walks on; then the rest of the designs.
     first = ["human", "ga-thesis-seed1", "cmaes-levels-seed1", "cmaes-restart-thesis-seed2"]
