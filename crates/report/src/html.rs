@@ -139,6 +139,9 @@ fn settings_text(d: &DesignFile) -> String {
     format!(" at {}", pairs.join(", "))
 }
 
+/// A design as the report draws it: its caption and its per-segment magnetization.
+type LabelledDesign = (String, Vec<[f64; 2]>);
+
 /// A run's best fitness at its search's fidelity: the best in `generations.csv`, or `best.toml`'s
 /// where that is higher (a resumed run's file). A multi-fidelity run's `best.toml` holds the best
 /// confirmed at the high fidelity, which is not compared with the search's numbers or the human
@@ -709,12 +712,9 @@ impl<'a> Groups<'a> {
     }
 
     /// Each group's run with the best `best.toml`, if any has one; a group without notes it.
-    fn best_runs(
-        &self,
-        notes: &mut Vec<String>,
-    ) -> (Vec<Option<&'a RunDir>>, Vec<(String, Vec<[f64; 2]>)>) {
+    fn best_runs(&self, notes: &mut Vec<String>) -> (Vec<Option<&'a RunDir>>, Vec<LabelledDesign>) {
         let mut best_runs: Vec<Option<&RunDir>> = Vec::new();
-        let mut rows: Vec<(String, Vec<[f64; 2]>)> = Vec::new();
+        let mut rows: Vec<LabelledDesign> = Vec::new();
         for (label, g) in &self.groups {
             let with_design = g
                 .iter()
@@ -814,7 +814,7 @@ fn comparison_section(c: &Groups, out: &Path) -> Result<Option<Section>, ReportE
 /// The best design of each group beside the human design, and each seed's best per group.
 fn designs_section(
     c: &Groups,
-    mut rows: Vec<(String, Vec<[f64; 2]>)>,
+    mut rows: Vec<LabelledDesign>,
     out: &Path,
     notes: &mut Vec<String>,
 ) -> Result<Option<Section>, ReportError> {
@@ -850,7 +850,7 @@ fn designs_section(
                 continue;
             }
             seeds.sort_by(|a, b| b.0.total_cmp(&a.0));
-            let mut seed_rows: Vec<(String, Vec<[f64; 2]>)> =
+            let mut seed_rows: Vec<LabelledDesign> =
                 seeds.into_iter().map(|(_, l, m)| (l, m)).collect();
             if let Some(m) = c.human_mag {
                 seed_rows.push((
