@@ -790,70 +790,6 @@ impl Optimizer for CmaEs {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn parameters_match_pycma() {
-        // values printed by pycma 4.6.0 (es.sp, es.adapt_sigma) for n = 2, 10, 18
-        #[allow(clippy::type_complexity)]
-        let cases: [(usize, usize, f64, f64, f64, f64, f64, f64, f64); 3] = [
-            (
-                2,
-                6,
-                2.0286114646100617,
-                0.5,
-                1.5,
-                0.6245545390268264,
-                0.1548153998964136,
-                0.08559277942666424,
-                -1.1559817781589212,
-            ),
-            (
-                10,
-                10,
-                3.1672992814107017,
-                0.3196142529106334,
-                1.3196142529106334,
-                0.29499038303562225,
-                0.015283824524751714,
-                0.02355177665041747,
-                -0.5497499176973853,
-            ),
-            (
-                18,
-                12,
-                3.729458934303067,
-                0.23168557587628985,
-                1.23168557587629,
-                0.18770054540959677,
-                0.005316046133459694,
-                0.011134160732889073,
-                -0.4160638328603331,
-            ),
-        ];
-        for (n, lam, mueff, cs, damps, cc, c1, cmu, wlast) in cases {
-            let sp = StrategyParameters::new(n, &CmaEsOptions::default());
-            let close = |a: f64, b: f64| (a - b).abs() < 1e-12 * b.abs().max(1.0);
-            assert_eq!(sp.lambda, lam);
-            assert!(close(sp.mueff, mueff), "mueff {n}");
-            assert!(close(sp.cs, cs), "cs {n}");
-            assert!(close(sp.damps, damps), "damps {n}");
-            assert!(close(sp.cc, cc), "cc {n}");
-            assert!(close(sp.c1, c1), "c1 {n}");
-            assert!(close(sp.cmu, cmu), "cmu {n}");
-            assert!(close(*sp.weights.last().unwrap(), wlast), "w {n}");
-        }
-        let sp = StrategyParameters::new(10, &CmaEsOptions::default());
-        assert_eq!(sp.max_generations, 7775);
-        assert_eq!(sp.tolstagnation, 389);
-        // pycma doctest: damps for n = 4
-        let sp4 = StrategyParameters::new(4, &CmaEsOptions::default());
-        assert!(1.479176368423 < sp4.damps && sp4.damps < 1.479176368424);
-    }
-}
-
 impl CmaEs {
     /// The dimension of the search space.
     pub fn dimension(&self) -> usize {
@@ -921,5 +857,69 @@ impl CmaEs {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameters_match_pycma() {
+        // values printed by pycma 4.6.0 (es.sp, es.adapt_sigma) for n = 2, 10, 18
+        #[allow(clippy::type_complexity)]
+        let cases: [(usize, usize, f64, f64, f64, f64, f64, f64, f64); 3] = [
+            (
+                2,
+                6,
+                2.0286114646100617,
+                0.5,
+                1.5,
+                0.6245545390268264,
+                0.1548153998964136,
+                0.08559277942666424,
+                -1.1559817781589212,
+            ),
+            (
+                10,
+                10,
+                3.1672992814107017,
+                0.3196142529106334,
+                1.3196142529106334,
+                0.29499038303562225,
+                0.015283824524751714,
+                0.02355177665041747,
+                -0.5497499176973853,
+            ),
+            (
+                18,
+                12,
+                3.729458934303067,
+                0.23168557587628985,
+                1.23168557587629,
+                0.18770054540959677,
+                0.005316046133459694,
+                0.011134160732889073,
+                -0.4160638328603331,
+            ),
+        ];
+        for (n, lam, mueff, cs, damps, cc, c1, cmu, wlast) in cases {
+            let sp = StrategyParameters::new(n, &CmaEsOptions::default());
+            let close = |a: f64, b: f64| (a - b).abs() < 1e-12 * b.abs().max(1.0);
+            assert_eq!(sp.lambda, lam);
+            assert!(close(sp.mueff, mueff), "mueff {n}");
+            assert!(close(sp.cs, cs), "cs {n}");
+            assert!(close(sp.damps, damps), "damps {n}");
+            assert!(close(sp.cc, cc), "cc {n}");
+            assert!(close(sp.c1, c1), "c1 {n}");
+            assert!(close(sp.cmu, cmu), "cmu {n}");
+            assert!(close(*sp.weights.last().unwrap(), wlast), "w {n}");
+        }
+        let sp = StrategyParameters::new(10, &CmaEsOptions::default());
+        assert_eq!(sp.max_generations, 7775);
+        assert_eq!(sp.tolstagnation, 389);
+        // pycma doctest: damps for n = 4
+        let sp4 = StrategyParameters::new(4, &CmaEsOptions::default());
+        assert!(1.479176368423 < sp4.damps && sp4.damps < 1.479176368424);
     }
 }

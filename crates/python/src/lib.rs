@@ -1273,10 +1273,13 @@ impl PyMoSolver {
     }
 }
 
+/// A front's objective columns, objective rows and gene rows.
+type FrontColumns = (Vec<String>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 /// A multi-objective run's front.csv: (objective columns, objective rows, gene rows), through
 /// magevo_format's reader.
 #[pyfunction]
-fn read_front(path: PathBuf) -> PyResult<(Vec<String>, Vec<Vec<f64>>, Vec<Vec<f64>>)> {
+fn read_front(path: PathBuf) -> PyResult<FrontColumns> {
     let f = magevo_format::read_front(&path).map_err(err)?;
     let (objectives, genes) = f.rows.into_iter().unzip();
     Ok((f.objectives, objectives, genes))

@@ -98,37 +98,6 @@ fn flatten(prefix: &str, v: &toml::Value, out: &mut BTreeMap<String, String>) {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_fingerprint_is_fnv1a() {
-        // FNV-1a 64 of "a" (the published test vector).
-        assert_eq!(fingerprint("a"), "fnv1a64:af63dc4c8601ec8c");
-        assert_ne!(fingerprint("popsize = 8"), fingerprint("popsize = 9"));
-    }
-
-    #[test]
-    fn changes_name_each_dotted_key() {
-        let c = changes(
-            "popsize = 8\ngenerations = 3\n[scenario.field]\nfrequency_hz = 10.0\n",
-            "popsize = 8\ngenerations = 9\n[scenario.field]\nfrequency_hz = 20.0\nx = 1\n",
-        )
-        .unwrap();
-        let d: Vec<String> = c.iter().map(Change::describe).collect();
-        assert_eq!(
-            d,
-            [
-                "`generations` 3 → 9",
-                "`scenario.field.frequency_hz` 10.0 → 20.0",
-                "`scenario.field.x` added (1)"
-            ]
-        );
-        assert!(c[0].is_safe() && !c[1].is_safe());
-    }
-}
-
 /// Checks a checkpoint against the run it is to continue, before anything is cut back or
 /// written: the optimizer's dimension is the problem's, the counters agree, the best record is
 /// whole, and config.resolved.toml (`current`) is the one the run started with or differs only in
@@ -255,4 +224,35 @@ pub fn check_config(
         ),
     }
     Ok(notes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fingerprint_is_fnv1a() {
+        // FNV-1a 64 of "a" (the published test vector).
+        assert_eq!(fingerprint("a"), "fnv1a64:af63dc4c8601ec8c");
+        assert_ne!(fingerprint("popsize = 8"), fingerprint("popsize = 9"));
+    }
+
+    #[test]
+    fn changes_name_each_dotted_key() {
+        let c = changes(
+            "popsize = 8\ngenerations = 3\n[scenario.field]\nfrequency_hz = 10.0\n",
+            "popsize = 8\ngenerations = 9\n[scenario.field]\nfrequency_hz = 20.0\nx = 1\n",
+        )
+        .unwrap();
+        let d: Vec<String> = c.iter().map(Change::describe).collect();
+        assert_eq!(
+            d,
+            [
+                "`generations` 3 → 9",
+                "`scenario.field.frequency_hz` 10.0 → 20.0",
+                "`scenario.field.x` added (1)"
+            ]
+        );
+        assert!(c[0].is_safe() && !c[1].is_safe());
+    }
 }

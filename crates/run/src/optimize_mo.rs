@@ -113,14 +113,14 @@ pub fn front_path(dir: &Path) -> PathBuf {
 enum MoProblem {
     /// A test problem with `dim` variables.
     Test { problem: MoTestProblem, dim: usize },
-    /// A robot's `objectives`.
-    Robot(RobotObjectives),
+    /// A robot's `objectives` (boxed: far larger than a test problem).
+    Robot(Box<RobotObjectives>),
 }
 
 impl MoProblem {
     fn of(exp: &Experiment) -> Result<Self, RunError> {
         if let Some(r) = RobotObjectives::of(exp)? {
-            return Ok(Self::Robot(r));
+            return Ok(Self::Robot(Box::new(r)));
         }
         let spec = exp.config.objective.as_deref().unwrap_or_default();
         let (problem, dim) = parse_mo_objective(spec)

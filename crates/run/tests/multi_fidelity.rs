@@ -290,7 +290,7 @@ fn the_high_fidelity_takes_its_preset_then_its_scenario_keys() {
     let resolved = |c: &magevo_scenario::ScenarioConfig, key: &str| {
         let t = toml::Table::try_from(c).unwrap();
         key.split('.')
-            .fold(Some(&toml::Value::Table(t.clone())), |v, k| v?.get(k))
+            .try_fold(&toml::Value::Table(t.clone()), |v, k| v.get(k))
             .cloned()
     };
     let rows = "sampling.per_cell_per_axis";
