@@ -387,74 +387,78 @@ mod wide {
 
 /// Lane arrays: [`WIDTH`] particles' copies of one quantity, operated on lane by lane.
 ///
-/// Every operation is a short loop over the lanes that LLVM turns into one SIMD instruction (four
-/// f32 lanes fill an SSE register, the x86-64 baseline), so the per-particle stress runs on four
-/// particles at once without target-specific code or `unsafe`.
+/// Every operation is a short loop over the lanes that LLVM turns into SIMD instructions, so the
+/// per-particle stress runs on [`WIDTH`] particles at once without target-specific code or `unsafe`.
+/// Eight f32 lanes fill an AVX register (one instruction per operation on the AVX2 path, two on the
+/// SSE2 baseline). Each lane does its own particle's operations and the batches are fixed by
+/// particle index, so the width changes no result for a body of neo-Hookean particles; a batch that
+/// holds another law takes the scalar form of every law for all its particles (the same law, to
+/// round-off), so in a body of mixed laws the width decides which particles round which way.
 pub(crate) mod lanes {
     use crate::math::Real;
 
     /// Particles per batch.
-    pub const WIDTH: usize = 4;
+    pub const WIDTH: usize = 8;
     /// One quantity of [`WIDTH`] particles.
-    pub type Lanes = [Real; WIDTH];
+    pub type Lanes<const W: usize = WIDTH> = [Real; W];
     /// A `D`×`D` matrix of lane arrays, `m[row][column]`.
-    pub type LaneMatrix<const D: usize> = [[Lanes; D]; D];
+    pub type LaneMatrix<const D: usize, const W: usize = WIDTH> = [[Lanes<W>; D]; D];
 
     /// All lanes `v`.
     #[inline(always)]
-    pub fn splat(v: Real) -> Lanes {
-        [v; WIDTH]
+    pub fn splat<const W: usize>(v: Real) -> Lanes<W> {
+        [v; W]
     }
     /// Lane-wise `f`.
     #[inline(always)]
-    pub fn map(a: Lanes, f: impl Fn(Real) -> Real) -> Lanes {
+    pub fn map<const W: usize>(a: Lanes<W>, f: impl Fn(Real) -> Real) -> Lanes<W> {
         let mut r = a;
-        for i in 0..WIDTH {
+        for i in 0..W {
             r[i] = f(a[i]);
         }
         r
     }
     /// Lane-wise `a + b`.
     #[inline(always)]
-    pub fn add(a: Lanes, b: Lanes) -> Lanes {
+    pub fn add<const W: usize>(a: Lanes<W>, b: Lanes<W>) -> Lanes<W> {
         let mut r = a;
-        for i in 0..WIDTH {
+        for i in 0..W {
             r[i] = a[i] + b[i];
         }
         r
     }
     /// Lane-wise `a − b`.
     #[inline(always)]
-    pub fn sub(a: Lanes, b: Lanes) -> Lanes {
+    pub fn sub<const W: usize>(a: Lanes<W>, b: Lanes<W>) -> Lanes<W> {
         let mut r = a;
-        for i in 0..WIDTH {
+        for i in 0..W {
             r[i] = a[i] - b[i];
         }
         r
     }
     /// Lane-wise `a·b`.
     #[inline(always)]
-    pub fn mul(a: Lanes, b: Lanes) -> Lanes {
+    pub fn mul<const W: usize>(a: Lanes<W>, b: Lanes<W>) -> Lanes<W> {
         let mut r = a;
-        for i in 0..WIDTH {
+        for i in 0..W {
             r[i] = a[i] * b[i];
         }
         r
     }
     /// Lane-wise `a / b`.
     #[inline(always)]
-    pub fn div(a: Lanes, b: Lanes) -> Lanes {
+    pub fn div<const W: usize>(a: Lanes<W>, b: Lanes<W>) -> Lanes<W> {
         let mut r = a;
-        for i in 0..WIDTH {
+        for i in 0..W {
             r[i] = a[i] / b[i];
         }
         r
     }
     /// Lane-wise negation.
     #[inline(always)]
-    pub fn neg(a: Lanes) -> Lanes {
+    pub fn neg<const W: usize>(a: Lanes<W>) -> Lanes<W> {
         let mut r = a;
-        for i in 0..WIDTH {
+        for i in 0..W {
             r[i] = -a[i];
         }
         r
@@ -462,7 +466,7 @@ pub(crate) mod lanes {
 
     /// Determinant, with the operations of [`crate::math::det`].
     #[inline(always)]
-    pub fn det<const D: usize>(m: &LaneMatrix<D>) -> Lanes {
+    pub fn det<const D: usize, const W: usize>(m: &LaneMatrix<D, W>) -> Lanes<W> {
         let e = |r: usize, c: usize| m[r][c];
         match D {
             2 => sub(mul(e(0, 0), e(1, 1)), mul(e(0, 1), e(1, 0))),
@@ -478,7 +482,7 @@ pub(crate) mod lanes {
 
     /// Cofactor matrix, with the operations of [`crate::math::cofactor`].
     #[inline(always)]
-    pub fn cofactor<const D: usize>(m: &LaneMatrix<D>) -> LaneMatrix<D> {
+    pub fn cofactor<const D: usize, const W: usize>(m: &LaneMatrix<D, W>) -> LaneMatrix<D, W> {
         let mut out = *m;
         for i in 0..D {
             for j in 0..D {
@@ -828,7 +832,7 @@ fn scatter_slabs<const D: usize>(
 const MOMENTUM_CHUNK: usize = 64;
 
 /// Particles per chunk of the stress on a team: larger, to hand out fewer pieces. Any multiple of
-/// [`lanes::WIDTH`] gives the same batches of four, so the same bits as [`MOMENTUM_CHUNK`].
+/// [`lanes::WIDTH`] gives the same batches, so the same bits as [`MOMENTUM_CHUNK`].
 const TEAM_MOMENTUM_CHUNK: usize = 256;
 
 /// The four node-sized vectors a particle scatters: `[q, c0, c1, c2]`, where the node at stencil
@@ -900,7 +904,7 @@ fn particle_momenta_body<const D: usize>(
             p += used;
             continue;
         }
-        let pe = NeoHookean::first_piola_lanes::<D>(g, k, &f, j);
+        let pe = NeoHookean::first_piola_lanes::<D, WIDTH>(g, k, &f, j);
         let mut br = [zero; D];
         let mut v = [zero; D];
         let mut fxdx = [zero; D];

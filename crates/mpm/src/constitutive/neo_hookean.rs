@@ -82,12 +82,12 @@ impl NeoHookean {
     /// per-lane moduli `g` and `k` (Pa): the same law and the same operations as the scalar form,
     /// written on lane arrays so that each operation becomes one SIMD instruction.
     #[inline(always)]
-    pub(crate) fn first_piola_lanes<const D: usize>(
-        g: Lanes,
-        k: Lanes,
-        f: &LaneMatrix<D>,
-        j: Lanes,
-    ) -> LaneMatrix<D> {
+    pub(crate) fn first_piola_lanes<const D: usize, const W: usize>(
+        g: Lanes<W>,
+        k: Lanes<W>,
+        f: &LaneMatrix<D, W>,
+        j: Lanes<W>,
+    ) -> LaneMatrix<D, W> {
         let cof = lanes::cofactor(f);
         let mut i1 = lanes::splat(0.0);
         for row in f {
@@ -185,7 +185,7 @@ mod tests {
         let j = std::array::from_fn(|l| det(&fs[l % fs.len()]));
         let g = lanes::splat(m.shear_modulus as Real);
         let k = lanes::splat(m.bulk_modulus as Real);
-        let p = NeoHookean::first_piola_lanes::<3>(g, k, &lf, j);
+        let p = NeoHookean::first_piola_lanes::<3, WIDTH>(g, k, &lf, j);
         for l in 0..WIDTH {
             let f = &fs[l % fs.len()];
             let expected = ConstitutiveModel::<3>::first_piola(&m, f, det(f));

@@ -525,7 +525,7 @@ fn particle_momenta<const D: usize>(
             p += used;
             continue;
         }
-        let pe = NeoHookean::first_piola_lanes::<D>(g, k, &f, j);
+        let pe = NeoHookean::first_piola_lanes::<D, WIDTH>(g, k, &f, j);
         let mut br = [zero; D];
         let mut v = [zero; D];
         let mut fxdx = [zero; D];
