@@ -58,8 +58,6 @@ pub struct Grid<const D: usize> {
     /// With FLIP ([`crate::SimParams::flip`] > 0): the nodes of the transferred momentum alone,
     /// then each node's velocity increment over the grid update (see `transfer::flip`).
     pub(crate) flip: Vec<Node>,
-    /// With FLIP: the part of each particle's velocity that grid-to-particle keeps.
-    pub(crate) flip_kept: Vec<Vector<D>>,
 }
 
 impl<const D: usize> Default for Grid<D> {
@@ -74,7 +72,6 @@ impl<const D: usize> Default for Grid<D> {
             weights: Vec::new(),
             weights_valid: false,
             flip: Vec::new(),
-            flip_kept: Vec::new(),
         }
     }
 }

@@ -429,12 +429,9 @@ impl<const D: usize> Simulation<D> {
         transfer::update_grid(&ctx, &mut self.grid);
         if flip > 0.0 {
             flip::increments(&ctx, &mut self.grid);
-            flip::kept_velocities(flip, &self.particles, &mut self.grid, team);
         }
-        self.bounds = transfer::grid_to_particle(&ctx, &mut self.particles, &mut self.grid, team)?;
-        if flip > 0.0 {
-            flip::blend(&ctx, flip, &mut self.particles, &self.grid)?;
-        }
+        self.bounds =
+            transfer::grid_to_particle(&ctx, &mut self.particles, &mut self.grid, team, flip)?;
         self.step += 1;
         Ok(())
     }

@@ -609,7 +609,16 @@ simd_variants! {
         lo_g: &[i64; D],
         strides: &[usize; D],
         chunk: GatherChunk<'_, D>,
+        flip: Option<FlipGather<'_>>,
     ) -> Result<Bounds<D>, SimError>
+}
+
+/// The FLIP part of grid-to-particle ([`crate::SimParams::flip`] > 0, see `flip`): the fraction
+/// α of the particle's own velocity kept, and each node's velocity increment over the grid update.
+#[derive(Clone, Copy)]
+pub(crate) struct FlipGather<'a> {
+    pub alpha: Real,
+    pub increments: &'a [Node],
 }
 
 /// Per-step constants shared by the three phases.
@@ -1348,6 +1357,7 @@ pub(crate) fn grid_to_particle<const D: usize>(
     particles: &mut ParticleSet<D>,
     grid: &mut Grid<D>,
     team: Option<&Team>,
+    flip_alpha: Real,
 ) -> Result<Bounds<D>, SimError> {
     let count = grid.len();
     let (lo_g, strides) = (grid.lo, grid.strides);
@@ -1356,9 +1366,14 @@ pub(crate) fn grid_to_particle<const D: usize>(
     let Grid {
         nodes,
         weights: all_wts,
+        flip,
         ..
     } = grid;
     let nodes = &nodes[..count];
+    let flip = (flip_alpha > 0.0).then(|| FlipGather {
+        alpha: flip_alpha,
+        increments: &flip[..count],
+    });
     let n = particles.len();
     let ParticleSet {
         x,
@@ -1393,7 +1408,7 @@ pub(crate) fn grid_to_particle<const D: usize>(
                 fixed: &fixed[start..end],
                 wts: &mut all_wts[start..end],
             };
-            match gather_chunk(ctx.simd, ctx, nodes, &lo_g, &strides, chunk) {
+            match gather_chunk(ctx.simd, ctx, nodes, &lo_g, &strides, chunk, flip) {
                 Ok(b) => merge(b),
                 Err(e) => {
                     first_error.get_or_insert(e);
@@ -1429,7 +1444,7 @@ pub(crate) fn grid_to_particle<const D: usize>(
         )
         .collect();
     let gather =
-        |chunk: GatherChunk<'_, D>| gather_chunk(ctx.simd, ctx, nodes, &lo_g, &strides, chunk);
+        |chunk: GatherChunk<'_, D>| gather_chunk(ctx.simd, ctx, nodes, &lo_g, &strides, chunk, flip);
     let results = team.map(chunks, |_, chunk| gather(chunk));
     for r in results {
         merge(r?);
@@ -1446,6 +1461,27 @@ fn gather_chunk_body<const D: usize>(
     lo_g: &[i64; D],
     strides: &[usize; D],
     chunk: GatherChunk<'_, D>,
+    flip: Option<FlipGather<'_>>,
+) -> Result<Bounds<D>, SimError> {
+    // Two loops, so that APIC's has no trace of FLIP in it.
+    match flip {
+        None => gather_particles::<D, false>(ctx, nodes, lo_g, strides, chunk, 0.0, &[]),
+        Some(f) => {
+            gather_particles::<D, true>(ctx, nodes, lo_g, strides, chunk, f.alpha, f.increments)
+        }
+    }
+}
+
+/// [`gather_chunk_body`] with FLIP's blend (α, the node increments) where `FLIP`.
+#[inline(always)]
+fn gather_particles<const D: usize, const FLIP: bool>(
+    ctx: &StepContext<'_, D>,
+    nodes: &[Node],
+    lo_g: &[i64; D],
+    strides: &[usize; D],
+    chunk: GatherChunk<'_, D>,
+    alpha: Real,
+    increments: &[Node],
 ) -> Result<Bounds<D>, SimError> {
     let nk = third_axis_len(D);
     let s0 = strides[0];
@@ -1474,10 +1510,18 @@ fn gather_chunk_body<const D: usize>(
         &fixed[..n],
         &mut all_wts[..n],
     );
+    let grid_part = 1.0 - alpha;
     for p in 0..n {
         let wts = all_wts[p];
-        let block = stencil_block(nodes, grid_index(&wts.base, lo_g, strides), span);
-        let (vp, b, vp_finite) = velocity_and_gradient(ctx, block, &wts, s0, s1);
+        let origin = grid_index(&wts.base, lo_g, strides);
+        let block = stencil_block(nodes, origin, span);
+        let inc_block = if FLIP {
+            stencil_block(increments, origin, span)
+        } else {
+            &[]
+        };
+        let (vp, b, inc, mut vp_finite) =
+            velocity_and_gradient::<D, FLIP>(ctx, block, inc_block, &wts, s0, s1);
         if fixed[p] {
             vs[p] = Vector::zeros();
             cs[p] = Matrix::zeros();
@@ -1485,7 +1529,14 @@ fn gather_chunk_body<const D: usize>(
             let c = b * (4.0 / (ctx.dx * ctx.dx));
             (fs[p], flo[p]) = updated_f(fs[p], flo[p], &c, ctx.dt);
             cs[p] = c;
-            vs[p] = vp;
+            vs[p] = if FLIP {
+                // v_p ← (1 − α)·Σ w·v_i + α·(v_p + Σ w·Δ_i); C, F and x from the grid (APIC).
+                let blended = vp * grid_part + (vs[p] + inc) * alpha;
+                vp_finite &= blended.iter().all(|c| c.is_finite());
+                blended
+            } else {
+                vp
+            };
             let x = &mut xs[p];
             for d in 0..D {
                 x[d] += (ctx.dt * vp[d]) as f64;
@@ -1521,16 +1572,19 @@ fn gather_chunk_body<const D: usize>(
 }
 
 /// The particle's new velocity v_p = Σ w·v_i and B = Σ w·v_i·(x_i − x_p)ᵀ from the nodes of its
-/// stencil (`block`, whose first two axes have strides `s0` and `s1`), and whether v_p is finite
-/// (tested on its vector register, for [`check_finite`]).
+/// stencil (`block`, whose first two axes have strides `s0` and `s1`), where `FLIP` the sum of the
+/// weighted increments Σ w·Δ_i of `inc_block` (the same stencil of FLIP's nodes, summed node by
+/// node in stencil order; zero otherwise), and whether v_p is finite (tested on its vector
+/// register, for [`check_finite`]).
 #[inline(always)]
-fn velocity_and_gradient<const D: usize>(
+fn velocity_and_gradient<const D: usize, const FLIP: bool>(
     ctx: &StepContext<'_, D>,
     block: &[Node],
+    inc_block: &[Node],
     wts: &Weights<D>,
     s0: usize,
     s1: usize,
-) -> (Vector<D>, Matrix<D>, bool) {
+) -> (Vector<D>, Matrix<D>, Vector<D>, bool) {
     let nk = third_axis_len(D);
     let wk = third_axis_weights(&wts.w);
     let wk4 = V4::load(&[wk[0], wk[1], wk[2], 0.0]);
@@ -1539,6 +1593,7 @@ fn velocity_and_gradient<const D: usize>(
     // The o = 0 terms of t_d add nothing and are left out (see `add_offset`).
     let mut vp = V4::zero();
     let mut t = [V4::zero(); 3];
+    let mut inc = V4::zero();
     // In 3D each row's node loads wait (`V4::then`, an empty `asm!`) for the previous row's sums
     // into t_2: left free, LLVM computed all 27 node products before the sums and spilled most of
     // them to the stack. An ordering hint only: the arithmetic is unchanged. (In 2D, with one node
@@ -1570,6 +1625,11 @@ fn velocity_and_gradient<const D: usize>(
                     V4::splat(wij)
                 };
                 let wv = node.mul(w);
+                if FLIP {
+                    debug_assert!(at < inc_block.len());
+                    // SAFETY: as above; `inc_block` has the same span.
+                    inc = inc.add(V4::load(unsafe { inc_block.get_unchecked(at) }).mul(w));
+                }
                 sij = if k == 0 { wv } else { sij.add(wv) };
                 if D == 3 {
                     t[2] = add_offset(t[2], wv, k);
@@ -1585,13 +1645,15 @@ fn velocity_and_gradient<const D: usize>(
     let vp = vp.to_array();
     let t = t.map(V4::to_array);
     let vp = Vector::<D>::from_fn(|d, _| vp[d]);
+    let inc = inc.to_array();
+    let inc = Vector::<D>::from_fn(|d, _| inc[d]);
     let mut b = Matrix::<D>::zeros();
     for d in 0..D {
         for r in 0..D {
             b[(r, d)] = (t[d][r] - vp[r] * wts.fx[d]) * ctx.dx;
         }
     }
-    (vp, b, vp_finite)
+    (vp, b, inc, vp_finite)
 }
 
 /// F ← F + (dt·C)·F as a compensated sum (Fast2Sum, entry by entry): returns the rounded sum and

@@ -16,18 +16,13 @@
 //! the grid cannot see builds up); a fixed α < 1 loses 1 − α of the unresolved part per step, so
 //! results depend on dt again, and α = exp(−dt/τ) loses it at the rate 1/τ for every dt.
 //!
-//! Four passes besides the APIC step, each per particle or per node in a fixed order (so the bits
-//! do not depend on the thread count): [`scatter_transferred`] after particle-to-grid,
-//! [`increments`] and [`kept_velocities`] after the grid update (before grid-to-particle replaces
-//! the weights), [`blend`] after grid-to-particle.
+//! Two passes besides the APIC step, each per particle or per node in a fixed order (so the bits
+//! do not depend on the thread count): [`scatter_transferred`] after particle-to-grid and
+//! [`increments`] after the grid update; grid-to-particle then gathers Σ w·Δ_i on the stencil walk
+//! it makes anyway and blends (`transfer::FlipGather`).
 
-use super::{
-    fill_mirror, fold_mirror, grid_index, pad4, scatter_momenta, stencil_block, stencil_strides,
-    third_axis_len, third_axis_weights, ParticleMomentum, StepContext, Weights, GATHER_CHUNK, V4,
-};
-use crate::error::SimError;
-use crate::grid::{Grid, Node, MASS};
-use crate::math::{Real, Vector};
+use super::{fill_mirror, fold_mirror, pad4, scatter_momenta, ParticleMomentum, StepContext, Weights};
+use crate::grid::{Grid, MASS};
 use crate::particles::ParticleSet;
 use crate::team::Team;
 
@@ -101,92 +96,4 @@ pub(crate) fn increments<const D: usize>(ctx: &StepContext<'_, D>, grid: &mut Gr
         fill_mirror(grid, k);
         std::mem::swap(&mut grid.nodes, &mut grid.flip);
     }
-}
-
-/// α·(v_p + Σ w·Δ_i) of every particle into `grid.flip_kept`, from the weights of the particles'
-/// current positions (so before grid-to-particle replaces them).
-pub(crate) fn kept_velocities<const D: usize>(
-    alpha: Real,
-    particles: &ParticleSet<D>,
-    grid: &mut Grid<D>,
-    team: Option<&Team>,
-) {
-    let n = particles.len();
-    let mut kept = std::mem::take(&mut grid.flip_kept);
-    kept.resize(n, Vector::zeros());
-    let g = &*grid;
-    let chunk = |start: usize, out: &mut [Vector<D>]| {
-        for (k, o) in out.iter_mut().enumerate() {
-            let p = start + k;
-            *o = (particles.v[p] + increment_at(g, p)) * alpha;
-        }
-    };
-    match team {
-        None => chunk(0, &mut kept),
-        Some(team) => {
-            let pieces: Vec<&mut [Vector<D>]> = kept.chunks_mut(GATHER_CHUNK).collect();
-            team.map(pieces, |i, out| chunk(i * GATHER_CHUNK, out));
-        }
-    }
-    grid.flip_kept = kept;
-}
-
-/// Σ w·Δ_i over particle `p`'s stencil.
-#[inline(always)]
-fn increment_at<const D: usize>(grid: &Grid<D>, p: usize) -> Vector<D> {
-    let wts = &grid.weights[p];
-    let nk = third_axis_len(D);
-    let (s0, s1) = stencil_strides(grid);
-    let span = 2 * s0 + 2 * s1 + nk;
-    let nodes: &[Node] = &grid.flip[..grid.len()];
-    let block = stencil_block(nodes, grid_index(&wts.base, &grid.lo, &grid.strides), span);
-    let wk = third_axis_weights(&wts.w);
-    let mut sum = V4::zero();
-    for i in 0..3 {
-        for jj in 0..3 {
-            let wij = wts.w[0][i] * wts.w[1][jj];
-            for k in 0..nk {
-                let w = if D == 3 { wij * wk[k] } else { wij };
-                let at = i * s0 + jj * s1 + k;
-                debug_assert!(at < block.len());
-                // SAFETY: at ≤ 2·s0 + 2·s1 + nk − 1 = span − 1 < block.len() = span.
-                let node = unsafe { block.get_unchecked(at) };
-                sum = sum.add(V4::load(node).mul(V4::splat(w)));
-            }
-        }
-    }
-    let s = sum.to_array();
-    Vector::<D>::from_fn(|d, _| s[d])
-}
-
-/// After grid-to-particle: v_p ← (1 − α)·v_p + the kept part, for every particle that is not
-/// clamped; an error for the first particle whose velocity is then not finite.
-pub(crate) fn blend<const D: usize>(
-    ctx: &StepContext<'_, D>,
-    alpha: Real,
-    particles: &mut ParticleSet<D>,
-    grid: &Grid<D>,
-) -> Result<(), SimError> {
-    let grid_part = 1.0 - alpha;
-    for (p, ((v, kept), fixed)) in particles
-        .v
-        .iter_mut()
-        .zip(&grid.flip_kept)
-        .zip(&particles.fixed)
-        .enumerate()
-    {
-        if *fixed {
-            continue;
-        }
-        *v = *v * grid_part + kept;
-        if !v.iter().all(|c| c.is_finite()) {
-            return Err(SimError::NonFinite {
-                step: ctx.step,
-                time: ctx.time,
-                particle: p,
-                quantity: "velocity",
-            });
-        }
-    }
-    Ok(())
 }
