@@ -1443,8 +1443,9 @@ pub(crate) fn grid_to_particle<const D: usize>(
             },
         )
         .collect();
-    let gather =
-        |chunk: GatherChunk<'_, D>| gather_chunk(ctx.simd, ctx, nodes, &lo_g, &strides, chunk, flip);
+    let gather = |chunk: GatherChunk<'_, D>| {
+        gather_chunk(ctx.simd, ctx, nodes, &lo_g, &strides, chunk, flip)
+    };
     let results = team.map(chunks, |_, chunk| gather(chunk));
     for r in results {
         merge(r?);

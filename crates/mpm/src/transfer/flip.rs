@@ -21,7 +21,9 @@
 //! [`increments`] after the grid update; grid-to-particle then gathers Σ w·Δ_i on the stencil walk
 //! it makes anyway and blends (`transfer::FlipGather`).
 
-use super::{fill_mirror, fold_mirror, pad4, scatter_momenta, ParticleMomentum, StepContext, Weights};
+use super::{
+    fill_mirror, fold_mirror, pad4, scatter_momenta, ParticleMomentum, StepContext, Weights,
+};
 use crate::grid::{Grid, MASS};
 use crate::particles::ParticleSet;
 use crate::team::Team;
