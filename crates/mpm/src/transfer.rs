@@ -385,10 +385,10 @@ mod wide {
     }
 }
 
-/// Lane arrays: [`WIDTH`] particles' copies of one quantity, operated on lane by lane.
+/// Lane arrays: [`lanes::WIDTH`] particles' copies of one quantity, operated on lane by lane.
 ///
 /// Every operation is a short loop over the lanes that LLVM turns into SIMD instructions, so the
-/// per-particle stress runs on [`WIDTH`] particles at once without target-specific code or `unsafe`.
+/// per-particle stress runs on [`lanes::WIDTH`] particles at once without target-specific code or `unsafe`.
 /// Eight f32 lanes fill an AVX register (one instruction per operation on the AVX2 path, two on the
 /// SSE2 baseline). Each lane does its own particle's operations and the batches are fixed by
 /// particle index, so the width changes no result for a body of neo-Hookean particles; a batch that
