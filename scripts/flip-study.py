@@ -7,6 +7,8 @@ Three families (docs/validation.md, "FLIP"):
   tau  the human design at dx 0.1 mm and the thesis's step, against tau (0 = APIC, the original's)
   dt   the human design at dx 0.1 mm, the step halved three times, for four values of tau
   dx   the human design at dx 0.1, 0.07, 0.05 (and 0.035) mm at the thesis's CFL number
+  placement  the dx family with the robot moved along y by a quarter, a half and three quarters
+       of a cell: how much of a distance is where the lattice sits on the grid
   (and, with --designs, the eight designs of scripts/convergence.py at dx 0.1 mm, three values of tau)
 
     MAGEVO_BIN=target/release/magevo python3 scripts/flip-study.py run [--jobs 2] [--designs]
@@ -39,12 +41,20 @@ TAU_DAMPING = 1 / 180
 TAUS = ["0", "7e-06", "7e-05", "0.0007", repr(TAU_DAMPING), "0.007", "inf"]
 DT_TAUS = ["0", "7e-05", repr(TAU_DAMPING), "inf"]
 FIELDS = ["design", "family", "dx_mm", "dt_s", "flip_time_s", "low_layers", "dim", "rows_per_cell",
-          "duration_s", "particles", "steps",
+          "duration_s", "y_shift_cells", "particles", "steps",
           "distance_mm", "rise_um", "wall_s", "command"]
 
 
-def command(design, dx, dt, tau, layers=2, dim=2, rows=6, duration=0.2):
+# The robot's default lower corner (mm), which the placement family moves along y.
+ORIGIN_MM = (3.0027, 3.8552, 1.7409)
+SHIFTS = (0.25, 0.5, 0.75)
+
+
+def command(design, dx, dt, tau, layers=2, dim=2, rows=6, duration=0.2, shift=0):
     extra = ["--set", f"boundary.low_layers={layers}"] if layers != 2 else []
+    if shift:
+        x, y, z = ORIGIN_MM
+        extra += ["--set", f"robot.origin_mm=[{x}, {y + shift * dx:.6g}, {z}]"]
     if dim == 3:
         # Half the strip against the mirror plane, as scripts/convergence.py's 3D points.
         extra += ["--set", "domain.mirror_x=on"]
@@ -77,6 +87,12 @@ def points(designs):
     for dx, layers in ((0.07, 3), (0.05, 4)):
         pts.append(("human", "floor-band", dx, step(dx), "0", layers))
         pts.append(("human", "floor-band", dx, step(dx, 4), repr(TAU_DAMPING), layers))
+    # Where the lattice sits on the grid: the robot moved by a fraction of a cell along y, at each
+    # dx, for APIC at the thesis's CFL number and tau = 1/gamma at a quarter of it.
+    for dx in (0.1, 0.07, 0.05):
+        for shift in SHIFTS:
+            pts.append(("human", "placement", dx, step(dx), "0", 2, 2, 6, 0.2, shift))
+            pts.append(("human", "placement", dx, step(dx, 4), repr(TAU_DAMPING), 2, 2, 6, 0.2, shift))
     if designs:
         for d, _ in DESIGNS[1:]:
             for t in ("0", "7e-05", repr(TAU_DAMPING)):
@@ -94,18 +110,21 @@ def points(designs):
     return pts
 
 
+DEFAULT_EXTRAS = (2, 2, 6, 0.2, 0)
+
+
 def extras(p):
-    """A point's (low_layers, dim, rows per cell across the thickness, duration in s), defaults
-    (2, 2, 6, 0.2)."""
-    return tuple(p[5:9]) + (2, 2, 6, 0.2)[len(p[5:9]):]
+    """A point's (low_layers, dim, rows per cell across the thickness, duration in s, y shift in
+    cells), defaults (2, 2, 6, 0.2, 0)."""
+    return tuple(p[5:10]) + DEFAULT_EXTRAS[len(p[5:10]):]
 
 
 def key(p):
     d, _, dx, dt, tau = p[:5]
-    layers, dim, rows, duration = extras(p)
+    layers, dim, rows, duration, shift = extras(p)
     return (f"{d}_{dx}_{dt!r}_{tau}" + (f"_layers{layers}" if layers != 2 else "")
             + (f"_{dim}d" if dim != 2 else "") + (f"_rows{rows}" if rows != 6 else "")
-            + (f"_{duration}s" if duration != 0.2 else ""))
+            + (f"_{duration}s" if duration != 0.2 else "") + (f"_y{shift}" if shift else ""))
 
 
 def ident(p):
@@ -116,15 +135,15 @@ def ident(p):
 
 def simulate(p):
     d, family, dx, dt, tau = p[:5]
-    layers, dim, rows, duration = extras(p)
-    args = command(d, dx, dt, tau, layers, dim, rows, duration)
+    layers, dim, rows, duration, shift = extras(p)
+    args = command(d, dx, dt, tau, layers, dim, rows, duration, shift)
     out = os.path.join(SCRATCH, key(p))
     s = simulate_once([BIN] + args[1:] + ["-q"], out, nice=True)
     header, data = read_trajectory(os.path.join(out, "trajectory.csv"))
     rise, _ = central_rise(header, data)
     return dict(design=d, family=family, dx_mm=dx, dt_s=repr(dt), flip_time_s=tau,
                 low_layers=layers, dim=dim, rows_per_cell=rows, duration_s=duration,
-                particles=s["particles"], steps=s["steps"],
+                y_shift_cells=shift, particles=s["particles"], steps=s["steps"],
                 distance_mm=f'{s["distance_mm"]:.5f}', rise_um=f"{rise:.3f}",
                 wall_s=f'{s["wall_s"]:.1f}', command=shlex.join(args))
 
@@ -132,7 +151,7 @@ def simulate(p):
 def row_ident(r):
     return (r["design"], float(r["dx_mm"]), f'{float(r["dt_s"]):.6e}', r["flip_time_s"],
             int(r.get("low_layers") or 2), int(r.get("dim") or 2), int(r.get("rows_per_cell") or 6),
-            float(r.get("duration_s") or 0.2))
+            float(r.get("duration_s") or 0.2), float(r.get("y_shift_cells") or 0))
 
 
 def load():
@@ -211,6 +230,7 @@ def report(_args):
                         (repr(TAU_DAMPING), 4, "tau = 1/gamma, a quarter of it")):
         w(distances(label, [find("human", dx, step(dx, k), t, layers)
                             for dx, layers in ((0.1, 2), (0.07, 3), (0.05, 4))]))
+    placement(find, w)
     designs = [d for d, _ in DESIGNS]
     if any(r["family"] == "designs" for r in rows):
         w("\n## The eight designs at dx 0.1 mm, thesis step: distance (mm) / rise (um)\n")
@@ -234,6 +254,27 @@ def report(_args):
     with open(os.path.join(OUT, "tables.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines))
+
+
+def placement(find, w):
+    """The dx family over four placements of the robot on the grid (0, 1/4, 1/2, 3/4 of a cell
+    along y): each placement's distance, their mean and their spread (max - min) in % of it."""
+    variants = (("0", 1, "APIC, thesis CFL number"),
+                (repr(TAU_DAMPING), 4, "tau = 1/gamma, a quarter of it"))
+    if not any(find("human", 0.1, step(0.1, k), t, 2, 2, 6, 0.2, SHIFTS[0]) for t, k, _ in variants):
+        return
+    w("\n## Where the lattice sits on the grid (human design, the robot moved along y by 0, 1/4, "
+      "1/2, 3/4 of a cell): distance (mm) per placement; mean, spread (max - min) in % of the mean\n")
+    w("| | dx (mm) | 0 | 1/4 | 1/2 | 3/4 | mean | spread |")
+    w("|---|---|---|---|---|---|---|---|")
+    for t, k, label in variants:
+        for dx in (0.1, 0.07, 0.05):
+            got = [find("human", dx, step(dx, k), t, 2, 2, 6, 0.2, sh) for sh in (0,) + SHIFTS]
+            d = [float(r["distance_mm"]) for r in got if r]
+            cells = " | ".join(f'{float(r["distance_mm"]):.4f}' if r else "–" for r in got)
+            tail = (f"{sum(d) / len(d):.4f} | {100 * (max(d) - min(d)) / (sum(d) / len(d)):.1f}%"
+                    if len(d) == len(got) else "– | –")
+            w(f"| {label} | {dx} | {cells} | {tail} |")
 
 
 CONVERGENCE_POINTS = os.path.join(ROOT, "results", "convergence", "friction-mu1", "points.csv")
