@@ -98,77 +98,6 @@ fn flatten(prefix: &str, v: &toml::Value, out: &mut BTreeMap<String, String>) {
     }
 }
 
-/// Checks a checkpoint against the run it is to continue, before anything is cut back or
-/// written: the optimizer's dimension is the problem's, the counters agree, the best record is
-/// whole, and config.resolved.toml (`current`) is the one the run started with or differs only in
-/// [`SAFE_TO_CHANGE`] keys. Returns notes for the user (a safe edit, an old checkpoint).
-pub fn check_resume(
-    dir: &std::path::Path,
-    checkpoint: &crate::checkpoint::Checkpoint,
-    solver: &magevo_evolve::Solver,
-    problem_dimension: usize,
-    current: &str,
-) -> Result<Vec<String>, crate::RunError> {
-    use magevo_evolve::Optimizer;
-    let refuse = |reason: String| crate::RunError::Resume {
-        dir: dir.display().to_string(),
-        reason,
-    };
-    if solver.dimension() != problem_dimension {
-        return Err(refuse(format!(
-            "checkpoint.json: the optimizer searches {} dimensions, the experiment's problem has {}",
-            solver.dimension(),
-            problem_dimension
-        )));
-    }
-    if solver.generation() != checkpoint.generations_done {
-        return Err(refuse(format!(
-            "checkpoint.json: `generations_done` = {} but the optimizer state is at generation {}",
-            checkpoint.generations_done,
-            solver.generation()
-        )));
-    }
-    if checkpoint.failures > checkpoint.evaluations {
-        return Err(refuse(format!(
-            "checkpoint.json: `failures` = {} exceeds `evaluations` = {}",
-            checkpoint.failures, checkpoint.evaluations
-        )));
-    }
-    if !(checkpoint.wall_s.is_finite() && checkpoint.wall_s >= 0.0) {
-        return Err(refuse(format!(
-            "checkpoint.json: `wall_s` = {} must be a finite number >= 0",
-            checkpoint.wall_s
-        )));
-    }
-    if let Some(b) = &checkpoint.best {
-        if b.x.len() != problem_dimension {
-            return Err(refuse(format!(
-                "checkpoint.json: `best.x` has {} values, the problem has {} dimensions",
-                b.x.len(),
-                problem_dimension
-            )));
-        }
-        if let Some(i) = b.x.iter().position(|v| !v.is_finite()) {
-            return Err(refuse(format!(
-                "checkpoint.json: `best.x[{i}]` = {} is not finite",
-                b.x[i]
-            )));
-        }
-        if !b.fitness.is_finite() {
-            return Err(refuse(format!(
-                "checkpoint.json: `best.fitness` = {} is not finite",
-                b.fitness
-            )));
-        }
-    }
-    check_config(
-        dir,
-        checkpoint.config_resolved.as_deref(),
-        checkpoint.config_hash.as_deref(),
-        current,
-    )
-}
-
 /// Checks config.resolved.toml (`current`) against the text and hash a checkpoint recorded: the
 /// same, or edited only in [`SAFE_TO_CHANGE`] keys. Shared by the single- and multi-objective
 /// resumes; returns notes for the user (a safe edit, a checkpoint that predates the record).
@@ -177,8 +106,8 @@ pub fn check_config(
     recorded: Option<&str>,
     hash: Option<&str>,
     current: &str,
-) -> Result<Vec<String>, crate::RunError> {
-    let refuse = |reason: String| crate::RunError::Resume {
+) -> Result<Vec<String>, crate::error::RunError> {
+    let refuse = |reason: String| crate::error::RunError::Resume {
         dir: dir.display().to_string(),
         reason,
     };

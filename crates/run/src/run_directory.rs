@@ -264,7 +264,7 @@ fn resume_state(
         reason: e.to_string(),
     })?;
     let current = std::fs::read_to_string(&paths.config).map_err(RunError::io(&paths.config))?;
-    let notes = crate::config_check::check_resume(
+    let notes = crate::checkpoint::check_resume(
         &paths.dir,
         &checkpoint,
         &solver,
