@@ -390,9 +390,10 @@ mod wide {
 /// Every operation is a short loop over the lanes that LLVM turns into SIMD instructions, so the
 /// per-particle stress runs on [`lanes::WIDTH`] particles at once without target-specific code or `unsafe`.
 /// Eight f32 lanes fill an AVX register (one instruction per operation on the AVX2 path, two on the
-/// SSE2 baseline). Each lane does its own particle's operations (a particle of another law is
-/// redone by its scalar law), so neither the width nor which particles share a batch changes a
-/// result.
+/// SSE2 baseline). Each lane does its own particle's operations and the batches are fixed by
+/// particle index, so the width changes no result for a body of neo-Hookean particles; a batch that
+/// holds another law takes the scalar form of every law for all its particles (the same law, to
+/// round-off), so in a body of mixed laws the width decides which particles round which way.
 pub(crate) mod lanes {
     use crate::math::Real;
 
@@ -721,14 +722,11 @@ pub(crate) fn particle_to_grid<const D: usize>(
 }
 
 /// Evaluates the [`ParticleMomentum`] of all `n` particles with `momenta_of` (given the weights,
-/// a range of particles and its slice of the scratch buffer) and adds them to `grid.nodes`, in
-/// chunks of at most [`MOMENTUM_CHUNK`] particles, each scattered while still in L1. With a team
-/// the grid is cut into slabs of node planes ([`slab_bounds`]), one per worker: each goes through
-/// the particles in order and evaluates and scatters the runs of those whose stencil reaches its
-/// slab, the part of each stencil inside it (a particle whose stencil spans two slabs is evaluated
-/// by both, to the same bits). Either way every node receives its particles' contributions in
-/// particle order, with the same values, so the grid is bit-identical for every thread count. On
-/// an error the serial loop's is returned: that of the first chunk to fail.
+/// a range of particles and its slice of the scratch buffer) and adds them to `grid.nodes`: in
+/// chunks of [`MOMENTUM_CHUNK`], each scattered while still in L1, or with a team all at once in
+/// chunks of [`TEAM_MOMENTUM_CHUNK`] and then scattered by slabs. Either way every node receives
+/// its particles' contributions in particle order. On an error the first failing chunk's is
+/// returned, as the serial loop meets it.
 fn scatter_momenta<const D: usize>(
     ctx: &StepContext<'_, D>,
     n: usize,
@@ -737,79 +735,42 @@ fn scatter_momenta<const D: usize>(
     momenta_of: impl Fn(&[Weights<D>], std::ops::Range<usize>, &mut [ParticleMomentum]) -> Result<(), SimError>
         + Sync,
 ) -> Result<(), SimError> {
-    let wide = wide::usable::<D>(ctx.simd);
-    let Some(team) = team else {
-        let mut momenta = std::mem::take(&mut grid.momenta);
-        momenta.resize(MOMENTUM_CHUNK, [[0.0; 4]; 4]);
-        let mut result = Ok(());
-        for start in (0..n).step_by(MOMENTUM_CHUNK) {
-            let range = start..n.min(start + MOMENTUM_CHUNK);
-            let out = &mut momenta[..range.len()];
-            result = momenta_of(&grid.weights, range.clone(), out);
-            if result.is_err() {
-                break;
+    let mut momenta = std::mem::take(&mut grid.momenta);
+    let result = match team {
+        None => {
+            momenta.resize(MOMENTUM_CHUNK, [[0.0; 4]; 4]);
+            let mut result = Ok(());
+            for start in (0..n).step_by(MOMENTUM_CHUNK) {
+                let range = start..n.min(start + MOMENTUM_CHUNK);
+                let out = &mut momenta[..range.len()];
+                result = momenta_of(&grid.weights, range.clone(), out);
+                if result.is_err() {
+                    break;
+                }
+                scatter(ctx.simd, out, range, grid, wide::usable::<D>(ctx.simd));
             }
-            scatter(ctx.simd, out, range, grid, wide);
+            result
         }
-        grid.momenta = momenta;
-        return result;
+        Some(team) => {
+            momenta.resize(n, [[0.0; 4]; 4]);
+            let wts = &grid.weights;
+            let chunks: Vec<&mut [ParticleMomentum]> =
+                momenta.chunks_mut(TEAM_MOMENTUM_CHUNK).collect();
+            let results = team.map(chunks, |ci, out| {
+                let start = ci * TEAM_MOMENTUM_CHUNK;
+                momenta_of(wts, start..start + out.len(), out)
+            });
+            match results.into_iter().find(|r| r.is_err()) {
+                Some(e) => e,
+                None => {
+                    scatter_slabs(ctx.simd, &momenta, grid, team);
+                    Ok(())
+                }
+            }
+        }
     };
-    let slabs = slab_bounds(grid, team.threads());
-    let count = grid.len();
-    let s0 = grid.strides[0];
-    let (lo, strides) = (grid.lo, grid.strides);
-    let wts = &grid.weights[..n];
-    let mut rest = &mut grid.nodes[..count];
-    let mut pieces = Vec::with_capacity(slabs.len());
-    for slab in &slabs {
-        let (piece, tail) = rest.split_at_mut((slab.end - slab.start) as usize * s0);
-        pieces.push((piece, slab.clone()));
-        rest = tail;
-    }
-    let failed = team.map(pieces, |_, (nodes, slab)| {
-        let reaches = |p: usize| {
-            let first = wts[p].base[0];
-            first + 2 >= slab.start && first < slab.end
-        };
-        let mut out = [[[0.0; 4]; 4]; MOMENTUM_CHUNK];
-        let mut p = 0;
-        while p < n {
-            if !reaches(p) {
-                p += 1;
-                continue;
-            }
-            let start = p;
-            while p < n && p - start < MOMENTUM_CHUNK && reaches(p) {
-                p += 1;
-            }
-            let out = &mut out[..p - start];
-            if momenta_of(wts, start..p, out).is_err() {
-                return true;
-            }
-            let planes = slab.clone();
-            scatter_planes(
-                ctx.simd,
-                out,
-                &wts[start..p],
-                &lo,
-                &strides,
-                nodes,
-                planes,
-                wide,
-            );
-        }
-        false
-    });
-    if failed.into_iter().any(|f| f) {
-        // Rare (the simulation stops): the serial loop's error, the first chunk's to fail.
-        let mut out = [[[0.0; 4]; 4]; MOMENTUM_CHUNK];
-        for start in (0..n).step_by(MOMENTUM_CHUNK) {
-            let end = n.min(start + MOMENTUM_CHUNK);
-            momenta_of(wts, start..end, &mut out[..end - start])?;
-        }
-        unreachable!("a worker's momenta failed, so the same momenta fail in order");
-    }
-    Ok(())
+    grid.momenta = momenta;
+    result
 }
 
 /// The node planes (global indices along the first axis) of each of `parts` slabs that together
@@ -848,8 +809,40 @@ fn slab_bounds<const D: usize>(grid: &Grid<D>, parts: usize) -> Vec<std::ops::Ra
         .collect()
 }
 
-/// Particles per chunk of particle-to-grid.
+/// The threaded second half of P2G: each thread scans every particle in order and adds the part
+/// of its stencil that falls in the thread's slab of node planes, a disjoint piece of the node
+/// array (the first axis has the largest stride).
+#[inline(never)]
+fn scatter_slabs<const D: usize>(
+    simd: Simd,
+    momenta: &[ParticleMomentum],
+    grid: &mut Grid<D>,
+    team: &Team,
+) {
+    let slabs = slab_bounds(grid, team.threads());
+    let count = grid.len();
+    let s0 = grid.strides[0];
+    let (lo, strides) = (grid.lo, grid.strides);
+    let wts = &grid.weights[..];
+    let mut rest = &mut grid.nodes[..count];
+    let mut pieces = Vec::with_capacity(slabs.len());
+    for slab in &slabs {
+        let (piece, tail) = rest.split_at_mut((slab.end - slab.start) as usize * s0);
+        pieces.push((piece, slab.clone()));
+        rest = tail;
+    }
+    team.map(pieces, |_, (nodes, slab)| {
+        let wide = wide::usable::<D>(simd);
+        scatter_planes(simd, momenta, wts, &lo, &strides, nodes, slab, wide);
+    });
+}
+
+/// Particles per chunk of particle-to-grid (a multiple of [`lanes::WIDTH`]).
 const MOMENTUM_CHUNK: usize = 64;
+
+/// Particles per chunk of the stress on a team: larger, to hand out fewer pieces. Any multiple of
+/// [`lanes::WIDTH`] gives the same batches, so the same bits as [`MOMENTUM_CHUNK`].
+const TEAM_MOMENTUM_CHUNK: usize = 256;
 
 /// The four node-sized vectors a particle scatters: `[q, c0, c1, c2]`, where the node at stencil
 /// offset o receives w·(q + o₀·c0 + o₁·c1 + o₂·c2) (c2 = 0 in 2D). Lane 3 of q is the mass.
@@ -858,9 +851,8 @@ pub type ParticleMomentum = [Node; 4];
 /// Stress and affine momentum of each particle (the first half of particle-to-grid).
 ///
 /// Neo-Hookean particles go [`lanes::WIDTH`] at a time through the lane form of the law (a last,
-/// partial batch repeats its last particle in the spare lanes and discards them); a particle of
-/// another law takes the scalar path, and so does a batch holding an inverted particle, which also
-/// reports the error. So a particle's momentum does not depend on which particles share its batch.
+/// partial batch repeats its last particle in the spare lanes and discards them); a batch with
+/// another law or an inverted particle takes the scalar path, which also reports the error.
 #[inline(always)]
 fn particle_momenta_body<const D: usize>(
     ctx: &StepContext<'_, D>,
@@ -892,18 +884,16 @@ fn particle_momenta_body<const D: usize>(
     while p < n {
         let used = (n - p).min(WIDTH);
         let idx: [usize; WIDTH] = std::array::from_fn(|l| p + l.min(used - 1));
-        // Lanes of another law run the lane law with zero moduli, and their result is replaced by
-        // the scalar one below: a neo-Hookean particle's bits never depend on its batch.
         let mut g = lanes::splat(0.0);
         let mut k = lanes::splat(0.0);
-        let mut mixed = false;
+        let mut neo = true;
         for l in 0..WIDTH {
             match &materials[mat[idx[l]] as usize] {
                 Material::NeoHookean(m) => {
                     g[l] = m.shear_modulus as Real;
                     k[l] = m.bulk_modulus as Real;
                 }
-                _ => mixed = true,
+                _ => neo = false,
             }
         }
         let zero = lanes::splat(0.0);
@@ -916,7 +906,7 @@ fn particle_momenta_body<const D: usize>(
             }
         }
         let j = lanes::det(&f);
-        if !j.iter().all(|&j| j > 0.0) {
+        if !neo || !j.iter().all(|&j| j > 0.0) {
             for q in p..p + used {
                 out[q - first] = particle_momentum(ctx, particles, materials, &wts[q], q)?;
             }
@@ -971,13 +961,6 @@ fn particle_momenta_body<const D: usize>(
             ctx.dx,
             &mut out[p - first..p - first + used],
         );
-        if mixed {
-            for q in p..p + used {
-                if !matches!(materials[mat[q] as usize], Material::NeoHookean(_)) {
-                    out[q - first] = particle_momentum(ctx, particles, materials, &wts[q], q)?;
-                }
-            }
-        }
         p += used;
     }
     Ok(())
