@@ -103,6 +103,49 @@ fn every_thread_count_and_the_frozen_kernel_give_the_serial_bits() {
     );
 }
 
+/// A body of two laws (every seventh particle linear-elastic), in x-layers of 81 particles so
+/// that the threaded scatter's runs of particles start off the serial loop's batches of lanes: a
+/// neo-Hookean particle's stress must not depend on which particles share its batch.
+#[test]
+fn a_body_of_mixed_laws_gives_the_serial_bits_on_every_thread_count() {
+    let run_mixed = |threads: usize| {
+        let (params, mut mats, _) = strip_3d(2e-3, false);
+        mats.push(Material::LinearElastic(LinearElastic {
+            shear_modulus: 28166.0,
+            bulk_modulus: 20.0 * 28166.0,
+        }));
+        let mut ps = ParticleSet::<3>::new();
+        push_block(
+            &mut ps,
+            &BlockSpec::<3> {
+                lo: [1.7e-3, 2e-3, 0.12e-3],
+                size: [0.6e-3, 1.35e-3, 0.15e-3],
+                spacing: 0.5e-4,
+                density: 1860.0,
+                remanence: [0.0, 0.0778, 0.0],
+                material: 0,
+                group: 0,
+            },
+        );
+        for (p, m) in ps.material.iter_mut().enumerate() {
+            if p % 7 == 0 {
+                *m = 1;
+            }
+        }
+        let mut sim = Simulation::new(params, mats, ps).unwrap();
+        sim.set_threads(threads).unwrap();
+        run(&mut sim, 200);
+        sim.particles().clone()
+    };
+    let serial = run_mixed(1);
+    for threads in [2, 3] {
+        assert!(
+            bit_identical(&run_mixed(threads), &serial),
+            "{threads} threads differ from one"
+        );
+    }
+}
+
 #[test]
 fn a_threaded_2d_run_matches_the_serial_one() {
     let run_2d = |threads: usize| {
