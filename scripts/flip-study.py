@@ -9,6 +9,8 @@ Three families (docs/validation.md, "FLIP"):
   dx   the human design at dx 0.1, 0.07, 0.05 (and 0.035) mm at the thesis's CFL number
   placement  the dx family with the robot moved along y by a quarter, a half and three quarters
        of a cell: how much of a distance is where the lattice sits on the grid
+  stride  0.5 s (five field cycles) at one step for every dx: the central segment's advance in
+       each 0.1 s cycle, to see whether the landing or the gait itself moves with dx
   (and, with --designs, the eight designs of scripts/convergence.py at dx 0.1 mm, three values of tau)
 
     MAGEVO_BIN=target/release/magevo python3 scripts/flip-study.py run [--jobs 2] [--designs]
@@ -42,7 +44,9 @@ TAUS = ["0", "7e-06", "7e-05", "0.0007", repr(TAU_DAMPING), "0.007", "inf"]
 DT_TAUS = ["0", "7e-05", repr(TAU_DAMPING), "inf"]
 FIELDS = ["design", "family", "dx_mm", "dt_s", "flip_time_s", "low_layers", "dim", "rows_per_cell",
           "duration_s", "y_shift_cells", "particles", "steps",
-          "distance_mm", "rise_um", "wall_s", "command"]
+          "distance_mm", "rise_um", "strides_mm", "wall_s", "command"]
+# The field program's cycle (10 Hz): the strides are the central segment's advance over each.
+CYCLE_S = 0.1
 
 
 # The robot's default lower corner (mm), which the placement family moves along y.
@@ -93,6 +97,12 @@ def points(designs):
         for shift in SHIFTS:
             pts.append(("human", "placement", dx, step(dx), "0", 2, 2, 6, 0.2, shift))
             pts.append(("human", "placement", dx, step(dx, 4), repr(TAU_DAMPING), 2, 2, 6, 0.2, shift))
+    # Five cycles at one step for every dx (so that APIC's per-step loss does not travel with dx):
+    # the thesis's step for APIC, a quarter of it for tau = 1/gamma.
+    for dx in (0.1, 0.07, 0.05, 0.035):
+        pts.append(("human", "stride", dx, step(), "0", 2, 2, 6, 0.5))
+    for dx in (0.1, 0.07, 0.05):
+        pts.append(("human", "stride", dx, step(k=4), repr(TAU_DAMPING), 2, 2, 6, 0.5))
     if designs:
         for d, _ in DESIGNS[1:]:
             for t in ("0", "7e-05", repr(TAU_DAMPING)):
@@ -141,11 +151,24 @@ def simulate(p):
     s = simulate_once([BIN] + args[1:] + ["-q"], out, nice=True)
     header, data = read_trajectory(os.path.join(out, "trajectory.csv"))
     rise, _ = central_rise(header, data)
+    strides = cycle_strides(header, data, duration)
     return dict(design=d, family=family, dx_mm=dx, dt_s=repr(dt), flip_time_s=tau,
                 low_layers=layers, dim=dim, rows_per_cell=rows, duration_s=duration,
                 y_shift_cells=shift, particles=s["particles"], steps=s["steps"],
                 distance_mm=f'{s["distance_mm"]:.5f}', rise_um=f"{rise:.3f}",
+                strides_mm=";".join(f"{v:.5f}" for v in strides),
                 wall_s=f'{s["wall_s"]:.1f}', command=shlex.join(args))
+
+
+def cycle_strides(header, data, duration):
+    """The central segment's advance along y (mm) over each whole field cycle of the run."""
+    yc = header.index("seg4_y_mm")
+
+    def y_at(t):
+        return min(data, key=lambda r: abs(r[0] - t))[yc]
+
+    cycles = int(round(duration / CYCLE_S))
+    return [y_at((k + 1) * CYCLE_S) - y_at(k * CYCLE_S) for k in range(cycles)]
 
 
 def row_ident(r):
@@ -231,6 +254,7 @@ def report(_args):
         w(distances(label, [find("human", dx, step(dx, k), t, layers)
                             for dx, layers in ((0.1, 2), (0.07, 3), (0.05, 4))]))
     placement(find, w)
+    strides(find, w)
     designs = [d for d, _ in DESIGNS]
     if any(r["family"] == "designs" for r in rows):
         w("\n## The eight designs at dx 0.1 mm, thesis step: distance (mm) / rise (um)\n")
@@ -275,6 +299,24 @@ def placement(find, w):
             tail = (f"{sum(d) / len(d):.4f} | {100 * (max(d) - min(d)) / (sum(d) / len(d)):.1f}%"
                     if len(d) == len(got) else "– | –")
             w(f"| {label} | {dx} | {cells} | {tail} |")
+
+
+def strides(find, w):
+    """The central segment's advance per field cycle over 0.5 s, against dx at one step."""
+    variants = (("0", 1, "APIC, thesis step"), (repr(TAU_DAMPING), 4, "tau = 1/gamma, a quarter of it"))
+    got = [(label, dx, find("human", dx, step(k=k), t, 2, 2, 6, 0.5))
+           for t, k, label in variants for dx in (0.1, 0.07, 0.05, 0.035)]
+    if not any(r for _, _, r in got):
+        return
+    w("\n## The advance per field cycle over 0.5 s, one step for every dx (human design): "
+      "central segment's advance (mm) in each 0.1 s cycle\n")
+    w("| | dx (mm) | CFL number | cycle 1 | 2 | 3 | 4 | 5 | distance |")
+    w("|---|---|---|---|---|---|---|---|---|")
+    for label, dx, r in got:
+        if r:
+            cfl = 0.126 * float(r["dt_s"]) / THESIS_DT * 0.1 / dx
+            cells = " | ".join(f"{float(v):.4f}" for v in r["strides_mm"].split(";"))
+            w(f'| {label} | {dx} | {cfl:.3f} | {cells} | {float(r["distance_mm"]):.4f} |')
 
 
 CONVERGENCE_POINTS = os.path.join(ROOT, "results", "convergence", "friction-mu1", "points.csv")

@@ -1,0 +1,105 @@
+//! Does the walker's strip keep a permanent set after cycles of large bending? A free strip of the
+//! walker's elastomer and thickness (2D, no gravity, no floor, the walker's grid damping), its two
+//! halves magnetized in opposite directions along it, is arched by a field normal to it that ramps
+//! up and drops back in each 0.1 s cycle (the walker's sawtooth), for five cycles, then relaxes
+//! with the field off. An elastic body returns flat; what arch is left is deformation the scheme
+//! kept. Diagnostic, by hand:
+//!
+//!     cargo test -p magevo-mpm --release --test permanent_set -- --ignored --nocapture
+//!
+//! (`PSET_CASES="0.1:1,0.05:5"` picks dx in mm and cycles, `PSET_CFL` the step, default 0.126,
+//! `PSET_FLIP` the FLIP fraction per step, default 0.)
+
+mod common;
+use common::*;
+use magevo_mpm::*;
+
+/// (the arch, centre height above the ends' in mm, at each cycle's peak; the arch left after the
+/// field has been off for `relax` s) at grid spacing `dx`.
+fn cycles(dx: f64, peak_field: f64, n: usize, relax: f64) -> (Vec<f64>, f64) {
+    let (length, thickness) = (3.7e-3, 0.185e-3);
+    let material = walker_material();
+    let c = timestep::wave_speed::<2>(&material, 1860.0);
+    let cfl: f64 = std::env::var("PSET_CFL").map_or(0.126, |v| v.parse().expect("PSET_CFL"));
+    let dt = cfl * dx / c;
+    let mut params = quiet_params::<2>(dx, (8e-3 / dx).round() as usize, dt);
+    params.damping = 180.0;
+    params.flip = std::env::var("PSET_FLIP").map_or(0.0, |v| v.parse().expect("PSET_FLIP"));
+    let along = (length / dx * 2.0).round() as usize;
+    let across = (thickness / dx * 6.0).round() as usize;
+    let mut ps = ParticleSet::<2>::new();
+    for i in 0..along {
+        for k in 0..across {
+            ps.push(ParticleInit {
+                position: Position::<2>::new(
+                    2.15e-3 + (i as f64 + 0.5) * length / along as f64,
+                    4e-3 + (k as f64 + 0.5) * thickness / across as f64,
+                ),
+                velocity: Vector::zeros(),
+                volume: (length / along as f64 * thickness / across as f64) as Real,
+                density: 1860.0,
+                remanence: Vector::<2>::new(if 2 * i < along { 0.0778 } else { -0.0778 }, 0.0),
+                material: 0,
+                fixed: false,
+                group: 0,
+            });
+        }
+    }
+    let ends: Vec<usize> = (0..ps.len())
+        .filter(|&p| p / across < 2 || p / across >= along - 2)
+        .collect();
+    let centre: Vec<usize> = (0..ps.len())
+        .filter(|&p| (along / 2 - 1..along / 2 + 1).contains(&(p / across)))
+        .collect();
+    let mut sim = Simulation::new(params, vec![material], ps).unwrap();
+    let arch = |sim: &Simulation<2>| {
+        let z = |set: &[usize]| {
+            let p = sim.particles();
+            set.iter().map(|&i| p.x[i][1]).sum::<f64>() / set.len() as f64
+        };
+        (z(&centre) - z(&ends)) * 1e3
+    };
+    let mut peaks = vec![f64::MIN; n];
+    while sim.time() < 0.1 * n as f64 {
+        let t = sim.time();
+        let s = (t * 10.0).fract();
+        sim.step(&Vector::<2>::new(0.0, (-peak_field * s) as Real))
+            .unwrap();
+        let k = ((sim.time() * 10.0) as usize).min(n - 1);
+        peaks[k] = peaks[k].max(arch(&sim).abs());
+    }
+    let end = sim.time() + relax;
+    while sim.time() < end {
+        sim.step(&Vector::<2>::zeros()).unwrap();
+    }
+    (peaks, arch(&sim))
+}
+
+#[test]
+#[ignore = "diagnostic table"]
+fn permanent_set_table() {
+    // PSET_CASES="dx_mm:cycles,..." (default: five cycles at dx 0.1, 0.07 and 0.05 mm).
+    let cases: Vec<(f64, usize)> = std::env::var("PSET_CASES")
+        .unwrap_or_else(|_| "0.1:5,0.07:5,0.05:5".into())
+        .split(',')
+        .map(|c| {
+            let (dx, n) = c.split_once(':').expect("dx_mm:cycles");
+            (dx.parse::<f64>().unwrap() * 1e-3, n.parse().unwrap())
+        })
+        .collect();
+    let rows: Vec<_> = std::thread::scope(|s| {
+        let h: Vec<_> = cases
+            .iter()
+            .map(|&(dx, n)| s.spawn(move || (dx, n, cycles(dx, 8e-3, n, 0.1))))
+            .collect();
+        h.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (dx, n, (peaks, left)) in rows {
+        println!(
+            "dx {:.2} mm, {n} cycles: arch at each cycle's peak {:?} mm; left after 0.1 s off: {:.4} mm",
+            dx * 1e3,
+            peaks.iter().map(|p| (p * 1e4).round() / 1e4).collect::<Vec<_>>(),
+            left
+        );
+    }
+}
