@@ -8,7 +8,9 @@
 //!     cargo test -p magevo-mpm --release --test permanent_set -- --ignored --nocapture
 //!
 //! (`PSET_CASES="0.1:1,0.05:5"` picks dx in mm and cycles, `PSET_CFL` the step, default 0.126,
-//! `PSET_FLIP` the FLIP fraction per step, default 0.)
+//! `PSET_FLIP` the FLIP fraction per step, default 0, `PSET_ROWS` and `PSET_ALONG` the particles
+//! per cell across the thickness and along the strip, default 6 and 2, `PSET_FIELD` the peak
+//! field in T, default 0.008.)
 
 mod common;
 use common::*;
@@ -25,8 +27,11 @@ fn cycles(dx: f64, peak_field: f64, n: usize, relax: f64) -> (Vec<f64>, f64) {
     let mut params = quiet_params::<2>(dx, (8e-3 / dx).round() as usize, dt);
     params.damping = 180.0;
     params.flip = std::env::var("PSET_FLIP").map_or(0.0, |v| v.parse().expect("PSET_FLIP"));
-    let along = (length / dx * 2.0).round() as usize;
-    let across = (thickness / dx * 6.0).round() as usize;
+    let rows: f64 = std::env::var("PSET_ROWS").map_or(6.0, |v| v.parse().expect("PSET_ROWS"));
+    let along_per_cell: f64 =
+        std::env::var("PSET_ALONG").map_or(2.0, |v| v.parse().expect("PSET_ALONG"));
+    let along = (length / dx * along_per_cell).round() as usize;
+    let across = (thickness / dx * rows).round() as usize;
     let mut ps = ParticleSet::<2>::new();
     for i in 0..along {
         for k in 0..across {
@@ -87,10 +92,11 @@ fn permanent_set_table() {
             (dx.parse::<f64>().unwrap() * 1e-3, n.parse().unwrap())
         })
         .collect();
+    let peak: f64 = std::env::var("PSET_FIELD").map_or(8e-3, |v| v.parse().expect("PSET_FIELD"));
     let rows: Vec<_> = std::thread::scope(|s| {
         let h: Vec<_> = cases
             .iter()
-            .map(|&(dx, n)| s.spawn(move || (dx, n, cycles(dx, 8e-3, n, 0.1))))
+            .map(|&(dx, n)| s.spawn(move || (dx, n, cycles(dx, peak, n, 0.1))))
             .collect();
         h.into_iter().map(|h| h.join().unwrap()).collect()
     });
