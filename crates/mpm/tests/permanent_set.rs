@@ -10,7 +10,7 @@
 //! (`PSET_CASES="0.1:1,0.05:5"` picks dx in mm and cycles, `PSET_CFL` the step, default 0.126,
 //! `PSET_FLIP` the FLIP fraction per step, default 0, `PSET_ROWS` and `PSET_ALONG` the particles
 //! per cell across the thickness and along the strip, default 6 and 2, `PSET_FIELD` the peak
-//! field in T, default 0.008.)
+//! field in T, default 0.008, `PSET_TRIANGLE=1` a field that falls as slowly as it rises.)
 
 mod common;
 use common::*;
@@ -64,10 +64,18 @@ fn cycles(dx: f64, peak_field: f64, n: usize, relax: f64) -> (Vec<f64>, f64) {
         };
         (z(&centre) - z(&ends)) * 1e3
     };
+    let triangle = std::env::var_os("PSET_TRIANGLE").is_some();
     let mut peaks = vec![f64::MIN; n];
     while sim.time() < 0.1 * n as f64 {
         let t = sim.time();
         let s = (t * 10.0).fract();
+        // The walker's sawtooth (up over the cycle, then off at once), or with PSET_TRIANGLE up
+        // over half the cycle and down over the other half.
+        let s = if triangle {
+            1.0 - (2.0 * s - 1.0).abs()
+        } else {
+            s
+        };
         sim.step(&Vector::<2>::new(0.0, (-peak_field * s) as Real))
             .unwrap();
         let k = ((sim.time() * 10.0) as usize).min(n - 1);
