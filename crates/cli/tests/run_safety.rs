@@ -173,12 +173,20 @@ fn issue_27_a_second_signal_aborts_and_leaves_a_resumable_directory() {
     let out = d.path().join("run");
     let mut child = spawn(d.path(), &long_run(&out));
     wait_for_a_generation(&mut child, &out);
-    // Two different signals do not merge into one pending signal, as two SIGTERMs could.
+    // Two different signals do not merge into one pending signal, as two SIGTERMs could. Which
+    // one the process handles first is the kernel's choice when both are pending at once (sent as
+    // TERM then INT, a loaded machine handled INT first, and the test expecting TERM failed), so
+    // the first one handled must set the exit code and the other one must abort.
     signal(child.id(), &["TERM", "INT"]);
     let o = child.wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(143), "{}", text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("second signal"), "{}", text(&o));
+    let (code, second) = if err.contains("interrupted by SIGTERM") {
+        (143, "second signal (SIGINT)")
+    } else {
+        (130, "second signal (SIGTERM)")
+    };
+    assert_eq!(o.status.code(), Some(code), "{}", text(&o));
+    assert!(err.contains(second), "{}", text(&o));
     // Aborted: no stale lock is left, and the resume continues from the last checkpoint.
     assert_eq!(
         std::fs::read_to_string(out.join("magevo.lock")).unwrap(),
