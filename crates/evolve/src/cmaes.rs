@@ -675,7 +675,7 @@ impl CmaEs {
         if self.hist.len() as f64 > 10.0 + 30.0 * nf / self.sp.lambda as f64 {
             self.hist.pop();
         }
-        if self.generation % 5 == 0 {
+        if self.generation.is_multiple_of(5) {
             self.histbest.insert(0, fit_sorted[0]);
             self.histmedian.insert(0, median(fit_sorted));
             if self.histbest.len() > 20000 {

@@ -80,7 +80,7 @@ impl Default for Nsga2Options {
 impl Nsga2Options {
     /// Validate every option (`objectives` is the number of objectives, for the reference point).
     pub fn validate(&self, objectives: usize) -> Result<(), EvolveError> {
-        if self.population == 0 || self.population % 4 != 0 {
+        if self.population == 0 || !self.population.is_multiple_of(4) {
             return Err(EvolveError::PopulationMultiple {
                 option: "population",
                 value: self.population,

@@ -156,9 +156,7 @@ pub fn select_nsga2<T: AsRef<[f64]>>(objectives: &[T], k: usize) -> Nsga2Selecti
         let d = crowding_distance(objectives, front);
         if r < last {
             selection.chosen.extend(front.iter().copied());
-            selection
-                .rank
-                .extend(std::iter::repeat(r).take(front.len()));
+            selection.rank.extend(std::iter::repeat_n(r, front.len()));
             selection.crowding.extend(d);
         } else {
             let room = k.saturating_sub(selection.chosen.len());

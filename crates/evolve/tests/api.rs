@@ -417,7 +417,7 @@ fn restart_rules() {
     let mut first = vec![];
     for _ in 0..14 {
         let a = s.ask().unwrap();
-        if a.generation % 4 == 0 {
+        if a.generation.is_multiple_of(4) {
             first.push(a.candidates[0].clone());
         }
         let fit: Vec<f64> = a.candidates.iter().map(|x| sphere(x)).collect();
