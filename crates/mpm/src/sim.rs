@@ -65,6 +65,16 @@ pub struct SimParams {
     /// docs/validation.md, "FLIP".
     #[serde(default, skip_serializing_if = "is_zero")]
     pub flip: f64,
+    /// Update each particle's deformation gradient F from the B-spline's own velocity gradient
+    /// Σ v_i ⊗ ∇w_i(x_p) instead of the affine matrix C of the transfer (default false: C, the
+    /// original's MLS-MPM, which uses one matrix for both). C is a least-squares fit of the
+    /// stencil's velocities and is what the transfer needs; as the strain rate it lets F drift
+    /// from the particles' positions under cyclic bending, so that a strip bent and released keeps
+    /// 8% of its arch per cycle at the walker's resolution, where the shape-function gradient keeps
+    /// 0.4% (docs/validation.md, "A permanent set of the scheme"). Changes no other part of the
+    /// step.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub f_from_shape_gradient: bool,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -413,6 +423,7 @@ impl<const D: usize> Simulation<D> {
             simd: self.simd,
             step: self.step,
             time: self.time(),
+            f_from_shape_gradient: self.params.f_from_shape_gradient,
         };
         let (lo, mut hi) = self.bounds;
         if let Some(k) = self.mirror {
@@ -551,6 +562,13 @@ impl<const D: usize> Simulation<D> {
                     "kernel",
                     "frozen-baseline",
                     "the current kernel with flip > 0 (the frozen one predates it)",
+                ));
+            }
+            if self.params.f_from_shape_gradient {
+                return Err(SimError::invalid(
+                    "kernel",
+                    "frozen-baseline",
+                    "the current kernel with f_from_shape_gradient (the frozen one predates it)",
                 ));
             }
         }

@@ -640,6 +640,8 @@ pub(crate) struct StepContext<'a, const D: usize> {
     pub simd: Simd,
     pub step: u64,
     pub time: f64,
+    /// F from the shape functions' velocity gradient instead of C ([`crate::SimParams`]).
+    pub f_from_shape_gradient: bool,
 }
 
 /// A `D`-vector padded to four lanes (velocity lanes first, lane 3 = `last`).
@@ -1528,7 +1530,12 @@ fn gather_particles<const D: usize, const FLIP: bool>(
             cs[p] = Matrix::zeros();
         } else {
             let c = b * (4.0 / (ctx.dx * ctx.dx));
-            (fs[p], flo[p]) = updated_f(fs[p], flo[p], &c, ctx.dt);
+            let strain_rate = if ctx.f_from_shape_gradient {
+                shape_gradient(block, &wts, s0, s1, ctx.dx)
+            } else {
+                c
+            };
+            (fs[p], flo[p]) = updated_f(fs[p], flo[p], &strain_rate, ctx.dt);
             cs[p] = c;
             vs[p] = if FLIP {
                 // v_p ← (1 − α)·Σ w·v_i + α·(v_p + Σ w·Δ_i); C, F and x from the grid (APIC).
@@ -1655,6 +1662,46 @@ fn velocity_and_gradient<const D: usize, const FLIP: bool>(
         }
     }
     (vp, b, inc, vp_finite)
+}
+
+/// Σ v_i ⊗ ∇w_i(x_p) over the particle's stencil (`block`, strides `s0` and `s1` as in
+/// [`velocity_and_gradient`]): the velocity gradient of the B-spline interpolation itself, with
+/// ∂w/∂x of the quadratic spline (fx − 1.5, −2·(fx − 1), fx − 0.5)/dx for the three nodes of an
+/// axis. Plain scalar code: only [`crate::SimParams::f_from_shape_gradient`] uses it.
+#[inline(always)]
+fn shape_gradient<const D: usize>(
+    block: &[Node],
+    wts: &Weights<D>,
+    s0: usize,
+    s1: usize,
+    dx: Real,
+) -> Matrix<D> {
+    let dw: [[Real; 3]; D] = std::array::from_fn(|d| {
+        let f = wts.fx[d];
+        [(f - 1.5) / dx, -2.0 * (f - 1.0) / dx, (f - 0.5) / dx]
+    });
+    let nk = third_axis_len(D);
+    let mut g = Matrix::<D>::zeros();
+    for i in 0..3 {
+        for j in 0..3 {
+            for k in 0..nk {
+                let v = &block[i * s0 + j * s1 + k];
+                let mut grad = [0.0 as Real; D];
+                for (a, ga) in grad.iter_mut().enumerate() {
+                    let o = [i, j, k];
+                    *ga = (0..D)
+                        .map(|b| if a == b { dw[b][o[b]] } else { wts.w[b][o[b]] })
+                        .product();
+                }
+                for r in 0..D {
+                    for c in 0..D {
+                        g[(r, c)] += v[r] * grad[c];
+                    }
+                }
+            }
+        }
+    }
+    g
 }
 
 /// F ← F + (dt·C)·F as a compensated sum (Fast2Sum, entry by entry): returns the rounded sum and

@@ -264,6 +264,7 @@ fn run_mpm(
         max_cfl: 0.5,
         symmetry_plane: None,
         flip: 0.0,
+        f_from_shape_gradient: false,
     };
     let mut ps = ParticleSet::<2>::new();
     let ppc_env: Option<f64> = std::env::var("PPC").ok().map(|s| s.parse().unwrap());
@@ -709,6 +710,7 @@ fn run_beam<const D: usize>(case: Beam) -> BeamOutcome {
         max_cfl: 0.5,
         symmetry_plane: None,
         flip: 0.0,
+        f_from_shape_gradient: false,
     };
     // A lattice as the scenario's sampling makes it: round(size/dx × per cell) particles per axis,
     // each at the centre of its share.

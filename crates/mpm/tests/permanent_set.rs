@@ -10,7 +10,8 @@
 //! (`PSET_CASES="0.1:1,0.05:5"` picks dx in mm and cycles, `PSET_CFL` the step, default 0.126,
 //! `PSET_FLIP` the FLIP fraction per step, default 0, `PSET_ROWS` and `PSET_ALONG` the particles
 //! per cell across the thickness and along the strip, default 6 and 2, `PSET_FIELD` the peak
-//! field in T, default 0.008, `PSET_TRIANGLE=1` a field that falls as slowly as it rises.)
+//! field in T, default 0.008, `PSET_TRIANGLE=1` a field that falls as slowly as it rises,
+//! `PSET_SHAPE=1` F from the shape functions' gradient, `SimParams::f_from_shape_gradient`.)
 
 mod common;
 use common::*;
@@ -18,7 +19,7 @@ use magevo_mpm::*;
 
 /// (the arch, centre height above the ends' in mm, at each cycle's peak; the arch left after the
 /// field has been off for `relax` s) at grid spacing `dx`.
-fn cycles(dx: f64, peak_field: f64, n: usize, relax: f64) -> (Vec<f64>, f64) {
+fn cycles(dx: f64, peak_field: f64, n: usize, relax: f64, shape_gradient: bool) -> (Vec<f64>, f64) {
     let (length, thickness) = (3.7e-3, 0.185e-3);
     let material = walker_material();
     let c = timestep::wave_speed::<2>(&material, 1860.0);
@@ -27,6 +28,7 @@ fn cycles(dx: f64, peak_field: f64, n: usize, relax: f64) -> (Vec<f64>, f64) {
     let mut params = quiet_params::<2>(dx, (8e-3 / dx).round() as usize, dt);
     params.damping = 180.0;
     params.flip = std::env::var("PSET_FLIP").map_or(0.0, |v| v.parse().expect("PSET_FLIP"));
+    params.f_from_shape_gradient = shape_gradient || std::env::var_os("PSET_SHAPE").is_some();
     let rows: f64 = std::env::var("PSET_ROWS").map_or(6.0, |v| v.parse().expect("PSET_ROWS"));
     let along_per_cell: f64 =
         std::env::var("PSET_ALONG").map_or(2.0, |v| v.parse().expect("PSET_ALONG"));
@@ -88,6 +90,20 @@ fn cycles(dx: f64, peak_field: f64, n: usize, relax: f64) -> (Vec<f64>, f64) {
     (peaks, arch(&sim))
 }
 
+/// One sawtooth cycle at dx 0.1 mm: with F from the affine matrix C the strip keeps 0.108 mm of
+/// its 1.35 mm arch, with F from the shape functions' gradient 0.006 mm (measured).
+#[test]
+fn f_from_the_shape_gradient_leaves_no_permanent_set_after_a_bending_cycle() {
+    let ((_, affine), (_, shape)) = std::thread::scope(|s| {
+        let a = s.spawn(|| cycles(1e-4, 8e-3, 1, 0.1, false));
+        let b = s.spawn(|| cycles(1e-4, 8e-3, 1, 0.1, true));
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    println!("arch left after one cycle: affine {affine:.4} mm, shape gradient {shape:.4} mm");
+    assert!(affine.abs() > 0.08, "affine: {affine} mm");
+    assert!(shape.abs() < 0.02, "shape gradient: {shape} mm");
+}
+
 #[test]
 #[ignore = "diagnostic table"]
 fn permanent_set_table() {
@@ -104,7 +120,7 @@ fn permanent_set_table() {
     let rows: Vec<_> = std::thread::scope(|s| {
         let h: Vec<_> = cases
             .iter()
-            .map(|&(dx, n)| s.spawn(move || (dx, n, cycles(dx, peak, n, 0.1))))
+            .map(|&(dx, n)| s.spawn(move || (dx, n, cycles(dx, peak, n, 0.1, false))))
             .collect();
         h.into_iter().map(|h| h.join().unwrap()).collect()
     });

@@ -28,6 +28,7 @@ fn strip_3d(centre_x: f64, jitter: bool) -> (SimParams, Vec<Material>, ParticleS
         max_cfl: 0.5,
         symmetry_plane: None,
         flip: 0.0,
+        f_from_shape_gradient: false,
     };
     let mut ps = ParticleSet::<3>::new();
     let br = 0.0778;

@@ -171,10 +171,26 @@ pub struct PhysicsConfig {
     /// Costs 1.7× the instructions of a 2D step. Written into resolved files only when not 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub flip_time_s: f64,
+    /// What each particle's deformation gradient F is updated from: `"affine"` (default, the
+    /// original's MLS-MPM: the transfer's affine matrix C) or `"shape-gradient"` (the B-spline's
+    /// own velocity gradient Σ v_i ⊗ ∇w_i). Under cyclic bending "affine" lets F drift from the
+    /// positions (a strip bent and released keeps 8% of its arch per cycle at dx 0.1 mm, against
+    /// 0.4%: docs/validation.md, "A permanent set of the scheme"). Written into resolved files
+    /// only when not "affine".
+    #[serde(default = "d_strain_update", skip_serializing_if = "is_affine")]
+    pub strain_update: String,
 }
 
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
+}
+
+fn d_strain_update() -> String {
+    "affine".into()
+}
+
+fn is_affine(s: &str) -> bool {
+    s == "affine"
 }
 
 fn d_gravity() -> [f64; 3] {
@@ -190,6 +206,7 @@ impl Default for PhysicsConfig {
             gravity: d_gravity(),
             damping: d_damping(),
             flip_time_s: 0.0,
+            strain_update: d_strain_update(),
         }
     }
 }
@@ -761,6 +778,13 @@ impl PhysicsConfig {
                 "physics.flip_time_s",
                 self.flip_time_s.to_string(),
                 ">= 0 s (0: APIC, inf: pure FLIP)",
+            );
+        }
+        if !["affine", "shape-gradient"].contains(&self.strain_update.as_str()) {
+            return bad(
+                "physics.strain_update",
+                self.strain_update.clone(),
+                "\"affine\" or \"shape-gradient\"",
             );
         }
         Ok(())

@@ -405,6 +405,7 @@ impl Scenario {
             max_cfl: magevo_mpm::timestep::DEFAULT_MAX_CFL,
             symmetry_plane: mirror.map(|(plane, _)| plane * mm),
             flip: c.physics.flip_fraction(self.dt()),
+            f_from_shape_gradient: c.physics.strain_update == "shape-gradient",
         };
         Simulation::new(params, materials, particles).map_err(|source| ScenarioError::Setup {
             file: self.source.clone(),

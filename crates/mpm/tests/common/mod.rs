@@ -19,6 +19,7 @@ pub fn quiet_params<const D: usize>(dx: f64, domain_nodes: usize, dt: f64) -> Si
         max_cfl: 0.5,
         symmetry_plane: None,
         flip: 0.0,
+        f_from_shape_gradient: false,
     }
 }
 
@@ -199,6 +200,7 @@ pub fn small_strip_2d(seed: u64) -> (SimParams, Vec<Material>, ParticleSet<2>) {
         max_cfl: 0.5,
         symmetry_plane: None,
         flip: 0.0,
+        f_from_shape_gradient: false,
     };
     let mut ps = ParticleSet::<2>::new();
     let br = 0.0778;
