@@ -609,6 +609,17 @@ simd_variants! {
         lo_g: &[i64; D],
         strides: &[usize; D],
         chunk: GatherChunk<'_, D>,
+    ) -> Result<Bounds<D>, SimError>
+}
+
+simd_variants! {
+    /// [`gather_chunk_options_body`] for the chosen instruction set.
+    fn gather_chunk_options / gather_chunk_options_avx2 = gather_chunk_options_body<const D: usize>(
+        ctx: &StepContext<'_, D>,
+        nodes: &[Node],
+        lo_g: &[i64; D],
+        strides: &[usize; D],
+        chunk: GatherChunk<'_, D>,
         flip: Option<FlipGather<'_>>,
     ) -> Result<Bounds<D>, SimError>
 }
@@ -1395,6 +1406,14 @@ pub(crate) fn grid_to_particle<const D: usize>(
             hi[d] = hi[d].max(h[d]);
         }
     };
+    let options = flip.is_some() || ctx.f_from_shape_gradient;
+    let gather = |chunk: GatherChunk<'_, D>| {
+        if options {
+            gather_chunk_options(ctx.simd, ctx, nodes, &lo_g, &strides, chunk, flip)
+        } else {
+            gather_chunk(ctx.simd, ctx, nodes, &lo_g, &strides, chunk)
+        }
+    };
     let Some(team) = team else {
         // The same chunks, one after the other; every chunk runs even after an error.
         let mut first_error = None;
@@ -1410,7 +1429,7 @@ pub(crate) fn grid_to_particle<const D: usize>(
                 fixed: &fixed[start..end],
                 wts: &mut all_wts[start..end],
             };
-            match gather_chunk(ctx.simd, ctx, nodes, &lo_g, &strides, chunk, flip) {
+            match gather(chunk) {
                 Ok(b) => merge(b),
                 Err(e) => {
                     first_error.get_or_insert(e);
@@ -1445,9 +1464,6 @@ pub(crate) fn grid_to_particle<const D: usize>(
             },
         )
         .collect();
-    let gather = |chunk: GatherChunk<'_, D>| {
-        gather_chunk(ctx.simd, ctx, nodes, &lo_g, &strides, chunk, flip)
-    };
     let results = team.map(chunks, |_, chunk| gather(chunk));
     for r in results {
         merge(r?);
@@ -1464,20 +1480,39 @@ fn gather_chunk_body<const D: usize>(
     lo_g: &[i64; D],
     strides: &[usize; D],
     chunk: GatherChunk<'_, D>,
+) -> Result<Bounds<D>, SimError> {
+    gather_particles::<D, false, false>(ctx, nodes, lo_g, strides, chunk, 0.0, &[])
+}
+
+/// [`grid_to_particle`] for one chunk of particles with FLIP or F from the shape functions'
+/// gradient: functions of their own, so that the original's loop has no trace of the options (a
+/// branch on the strain update inside it cost 6% of the pass, a match of four loops in one function
+/// 1.6%: measured).
+#[inline(always)]
+fn gather_chunk_options_body<const D: usize>(
+    ctx: &StepContext<'_, D>,
+    nodes: &[Node],
+    lo_g: &[i64; D],
+    strides: &[usize; D],
+    chunk: GatherChunk<'_, D>,
     flip: Option<FlipGather<'_>>,
 ) -> Result<Bounds<D>, SimError> {
-    // Two loops, so that APIC's has no trace of FLIP in it.
-    match flip {
-        None => gather_particles::<D, false>(ctx, nodes, lo_g, strides, chunk, 0.0, &[]),
-        Some(f) => {
-            gather_particles::<D, true>(ctx, nodes, lo_g, strides, chunk, f.alpha, f.increments)
+    let (a, inc) = flip.map_or((0.0, &[][..]), |f| (f.alpha, f.increments));
+    match (flip.is_some(), ctx.f_from_shape_gradient) {
+        (false, true) => {
+            gather_particles::<D, false, true>(ctx, nodes, lo_g, strides, chunk, a, inc)
         }
+        (true, false) => {
+            gather_particles::<D, true, false>(ctx, nodes, lo_g, strides, chunk, a, inc)
+        }
+        _ => gather_particles::<D, true, true>(ctx, nodes, lo_g, strides, chunk, a, inc),
     }
 }
 
-/// [`gather_chunk_body`] with FLIP's blend (α, the node increments) where `FLIP`.
+/// [`gather_chunk_body`] with FLIP's blend (α, the node increments) where `FLIP`, and F from the
+/// shape functions' gradient where `SHAPE`.
 #[inline(always)]
-fn gather_particles<const D: usize, const FLIP: bool>(
+fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
     ctx: &StepContext<'_, D>,
     nodes: &[Node],
     lo_g: &[i64; D],
@@ -1530,7 +1565,7 @@ fn gather_particles<const D: usize, const FLIP: bool>(
             cs[p] = Matrix::zeros();
         } else {
             let c = b * (4.0 / (ctx.dx * ctx.dx));
-            let strain_rate = if ctx.f_from_shape_gradient {
+            let strain_rate = if SHAPE {
                 shape_gradient(block, &wts, s0, s1, ctx.dx)
             } else {
                 c
