@@ -637,6 +637,8 @@ struct Beam {
     l_over_h: f64,
     /// dt·c/dx, c the p-wave speed.
     cfl: f64,
+    /// F from the shape functions' gradient (`SimParams::f_from_shape_gradient`; also BEAM_SHAPE=1).
+    shape_gradient: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -710,7 +712,7 @@ fn run_beam<const D: usize>(case: Beam) -> BeamOutcome {
         max_cfl: 0.5,
         symmetry_plane: None,
         flip: 0.0,
-        f_from_shape_gradient: false,
+        f_from_shape_gradient: case.shape_gradient || std::env::var_os("BEAM_SHAPE").is_some(),
     };
     // A lattice as the scenario's sampling makes it: round(size/dx × per cell) particles per axis,
     // each at the centre of its share.
@@ -920,6 +922,7 @@ fn large_rotation_cantilever_2d() {
             ppc: ROWS6_PPC,
             l_over_h: BEAM_L_OVER_H,
             cfl: 0.1,
+            shape_gradient: false,
         })
         .collect();
     let outs = run_beams::<2>(&cases);
@@ -928,6 +931,35 @@ fn large_rotation_cantilever_2d() {
         assert!(o.settled, "{c:?} did not settle");
         assert!(
             o.tip_error < tip_tolerance(2, c),
+            "{c:?}: tip {:.2}% of L from the elastica",
+            100.0 * o.tip_error
+        );
+    }
+}
+
+/// The same four cases with F updated from the shape functions' gradient, at CFL 0.4: within 1.5%
+/// of L (measured 0.53, 0.67, 0.93 and 0.62%, where the affine update gives 0.72, 1.70, 4.33 and
+/// 5.82% at this step; docs/validation.md, "A permanent set of the scheme").
+#[test]
+fn large_rotation_cantilever_2d_with_f_from_the_shape_gradient() {
+    let cases: Vec<Beam> = [(90.0, 6.0), (135.0, 6.0), (180.0, 6.0), (180.0, 4.0)]
+        .iter()
+        .map(|&(phi_deg, lambda)| Beam {
+            lambda,
+            phi_deg,
+            dx: WALKER_DX,
+            ppc: ROWS6_PPC,
+            l_over_h: BEAM_L_OVER_H,
+            cfl: 0.4,
+            shape_gradient: true,
+        })
+        .collect();
+    let outs = run_beams::<2>(&cases);
+    print_beams(2, &cases, &outs);
+    for (c, o) in cases.iter().zip(&outs) {
+        assert!(o.settled, "{c:?} did not settle");
+        assert!(
+            o.tip_error < 0.015,
             "{c:?}: tip {:.2}% of L from the elastica",
             100.0 * o.tip_error
         );
@@ -947,6 +979,7 @@ fn large_rotation_cantilever_3d() {
             ppc: ROWS6_PPC,
             l_over_h: BEAM_L_OVER_H,
             cfl: 0.4,
+            shape_gradient: false,
         })
         .collect();
     let outs = run_beams::<3>(&cases);
@@ -963,7 +996,7 @@ fn large_rotation_cantilever_3d() {
 
 /// The convergence table of docs/validation.md: rows across the thickness at the walker's dx,
 /// then dx refined at 6 per cell across the thickness. BEAM_DIM=3 for 3D, BEAM_CASES to pick
-/// (e.g. "90:6,180:6").
+/// (e.g. "90:6,180:6"), BEAM_SHAPE=1 for F from the shape functions' gradient.
 #[test]
 #[ignore = "the convergence table, minutes; run by hand"]
 fn large_rotation_convergence_table() {
@@ -997,6 +1030,7 @@ fn large_rotation_convergence_table() {
                 ppc: [2, rows, 2],
                 l_over_h,
                 cfl,
+                shape_gradient: false,
             })
         })
         .collect();
