@@ -11,6 +11,8 @@ Three families (docs/validation.md, "FLIP"):
        of a cell: how much of a distance is where the lattice sits on the grid
   stride  0.5 s (five field cycles) at one step for every dx: the central segment's advance in
        each 0.1 s cycle, to see whether the landing or the gait itself moves with dx
+  shape-gradient  the dx and stride families with F updated from the shape functions' velocity
+       gradient (`physics.strain_update = "shape-gradient"`)
   (and, with --designs, the eight designs of scripts/convergence.py at dx 0.1 mm, three values of tau)
 
     MAGEVO_BIN=target/release/magevo python3 scripts/flip-study.py run [--jobs 2] [--designs]
@@ -43,7 +45,7 @@ TAU_DAMPING = 1 / 180
 TAUS = ["0", "7e-06", "7e-05", "0.0007", repr(TAU_DAMPING), "0.007", "inf"]
 DT_TAUS = ["0", "7e-05", repr(TAU_DAMPING), "inf"]
 FIELDS = ["design", "family", "dx_mm", "dt_s", "flip_time_s", "low_layers", "dim", "rows_per_cell",
-          "duration_s", "y_shift_cells", "particles", "steps",
+          "duration_s", "y_shift_cells", "strain_update", "particles", "steps",
           "distance_mm", "rise_um", "strides_mm", "wall_s", "command"]
 # The field program's cycle (10 Hz): the strides are the central segment's advance over each.
 CYCLE_S = 0.1
@@ -54,8 +56,10 @@ ORIGIN_MM = (3.0027, 3.8552, 1.7409)
 SHIFTS = (0.25, 0.5, 0.75)
 
 
-def command(design, dx, dt, tau, layers=2, dim=2, rows=6, duration=0.2, shift=0):
+def command(design, dx, dt, tau, layers=2, dim=2, rows=6, duration=0.2, shift=0, strain="affine"):
     extra = ["--set", f"boundary.low_layers={layers}"] if layers != 2 else []
+    if strain != "affine":
+        extra += ["--set", f'physics.strain_update="{strain}"']
     if shift:
         x, y, z = ORIGIN_MM
         extra += ["--set", f"robot.origin_mm=[{x}, {y + shift * dx:.6g}, {z}]"]
@@ -103,6 +107,13 @@ def points(designs):
         pts.append(("human", "stride", dx, step(), "0", 2, 2, 6, 0.5))
     for dx in (0.1, 0.07, 0.05):
         pts.append(("human", "stride", dx, step(k=4), repr(TAU_DAMPING), 2, 2, 6, 0.5))
+    # F from the shape functions' gradient: the dx family (APIC at the thesis's CFL number, tau =
+    # 1/gamma at a quarter of it) and the APIC stride family.
+    sg = "shape-gradient"
+    for dx in (0.1, 0.07, 0.05):
+        pts.append(("human", sg, dx, step(dx), "0", 2, 2, 6, 0.2, 0, sg))
+        pts.append(("human", sg, dx, step(dx, 4), repr(TAU_DAMPING), 2, 2, 6, 0.2, 0, sg))
+        pts.append(("human", sg, dx, step(), "0", 2, 2, 6, 0.5, 0, sg))
     if designs:
         for d, _ in DESIGNS[1:]:
             for t in ("0", "7e-05", repr(TAU_DAMPING)):
@@ -120,21 +131,22 @@ def points(designs):
     return pts
 
 
-DEFAULT_EXTRAS = (2, 2, 6, 0.2, 0)
+DEFAULT_EXTRAS = (2, 2, 6, 0.2, 0, "affine")
 
 
 def extras(p):
     """A point's (low_layers, dim, rows per cell across the thickness, duration in s, y shift in
-    cells), defaults (2, 2, 6, 0.2, 0)."""
-    return tuple(p[5:10]) + DEFAULT_EXTRAS[len(p[5:10]):]
+    cells, strain update), defaults (2, 2, 6, 0.2, 0, "affine")."""
+    return tuple(p[5:11]) + DEFAULT_EXTRAS[len(p[5:11]):]
 
 
 def key(p):
     d, _, dx, dt, tau = p[:5]
-    layers, dim, rows, duration, shift = extras(p)
+    layers, dim, rows, duration, shift, strain = extras(p)
     return (f"{d}_{dx}_{dt!r}_{tau}" + (f"_layers{layers}" if layers != 2 else "")
             + (f"_{dim}d" if dim != 2 else "") + (f"_rows{rows}" if rows != 6 else "")
-            + (f"_{duration}s" if duration != 0.2 else "") + (f"_y{shift}" if shift else ""))
+            + (f"_{duration}s" if duration != 0.2 else "") + (f"_y{shift}" if shift else "")
+            + ("_sg" if strain != "affine" else ""))
 
 
 def ident(p):
@@ -145,8 +157,8 @@ def ident(p):
 
 def simulate(p):
     d, family, dx, dt, tau = p[:5]
-    layers, dim, rows, duration, shift = extras(p)
-    args = command(d, dx, dt, tau, layers, dim, rows, duration, shift)
+    layers, dim, rows, duration, shift, strain = extras(p)
+    args = command(d, dx, dt, tau, layers, dim, rows, duration, shift, strain)
     out = os.path.join(SCRATCH, key(p))
     s = simulate_once([BIN] + args[1:] + ["-q"], out, nice=True)
     header, data = read_trajectory(os.path.join(out, "trajectory.csv"))
@@ -154,7 +166,7 @@ def simulate(p):
     strides = cycle_strides(header, data, duration)
     return dict(design=d, family=family, dx_mm=dx, dt_s=repr(dt), flip_time_s=tau,
                 low_layers=layers, dim=dim, rows_per_cell=rows, duration_s=duration,
-                y_shift_cells=shift, particles=s["particles"], steps=s["steps"],
+                y_shift_cells=shift, strain_update=strain, particles=s["particles"], steps=s["steps"],
                 distance_mm=f'{s["distance_mm"]:.5f}', rise_um=f"{rise:.3f}",
                 strides_mm=";".join(f"{v:.5f}" for v in strides),
                 wall_s=f'{s["wall_s"]:.1f}', command=shlex.join(args))
@@ -174,7 +186,8 @@ def cycle_strides(header, data, duration):
 def row_ident(r):
     return (r["design"], float(r["dx_mm"]), f'{float(r["dt_s"]):.6e}', r["flip_time_s"],
             int(r.get("low_layers") or 2), int(r.get("dim") or 2), int(r.get("rows_per_cell") or 6),
-            float(r.get("duration_s") or 0.2), float(r.get("y_shift_cells") or 0))
+            float(r.get("duration_s") or 0.2), float(r.get("y_shift_cells") or 0),
+            r.get("strain_update") or "affine")
 
 
 def load():
@@ -255,6 +268,7 @@ def report(_args):
                             for dx, layers in ((0.1, 2), (0.07, 3), (0.05, 4))]))
     placement(find, w)
     strides(find, w)
+    shape_gradient(find, w)
     designs = [d for d, _ in DESIGNS]
     if any(r["family"] == "designs" for r in rows):
         w("\n## The eight designs at dx 0.1 mm, thesis step: distance (mm) / rise (um)\n")
@@ -317,6 +331,31 @@ def strides(find, w):
             cfl = 0.126 * float(r["dt_s"]) / THESIS_DT * 0.1 / dx
             cells = " | ".join(f"{float(v):.4f}" for v in r["strides_mm"].split(";"))
             w(f'| {label} | {dx} | {cfl:.3f} | {cells} | {float(r["distance_mm"]):.4f} |')
+
+
+def shape_gradient(find, w):
+    """The dx and stride families with F from the shape functions' gradient beside the affine
+    update: distance (mm) affine / shape gradient, and the shape gradient's strides."""
+    sg = "shape-gradient"
+    variants = (("APIC, thesis CFL number, 0.2 s", "0", lambda dx: step(dx), 0.2),
+                ("tau = 1/gamma, a quarter of it, 0.2 s", repr(TAU_DAMPING), lambda dx: step(dx, 4), 0.2),
+                ("APIC, 7e-7 s at every dx, 0.5 s", "0", lambda dx: step(), 0.5))
+    dxs = (0.1, 0.07, 0.05)
+    if not any(find("human", dx, f(dx), t, 2, 2, 6, d, 0, sg) for _, t, f, d in variants for dx in dxs):
+        return
+    w("\n## F from the shape functions' gradient (human design): distance (mm), affine / shape "
+      "gradient\n")
+    w("| | dx 0.1 mm | 0.07 | 0.05 |")
+    w("|---|---|---|---|")
+    cell = lambda r: f'{float(r["distance_mm"]):.4f}' if r else "–"
+    for label, t, f, d in variants:
+        w(f"| {label} | " + " | ".join(
+            f'{cell(find("human", dx, f(dx), t, 2, 2, 6, d))} / {cell(find("human", dx, f(dx), t, 2, 2, 6, d, 0, sg))}'
+            for dx in dxs) + " |")
+    rows = [find("human", dx, step(), "0", 2, 2, 6, 0.5, 0, sg) for dx in dxs]
+    w("| its strides per cycle (0.5 s, shape gradient) | " + " | ".join(
+        ", ".join(f"{float(v):.3f}" for v in r["strides_mm"].split(";")) if r else "–"
+        for r in rows) + " |")
 
 
 CONVERGENCE_POINTS = os.path.join(ROOT, "results", "convergence", "friction-mu1", "points.csv")
