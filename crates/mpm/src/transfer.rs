@@ -1505,7 +1505,9 @@ fn gather_chunk_options_body<const D: usize>(
         (true, false) => {
             gather_particles::<D, true, false>(ctx, nodes, lo_g, strides, chunk, a, inc)
         }
-        _ => gather_particles::<D, true, true>(ctx, nodes, lo_g, strides, chunk, a, inc),
+        (true, true) => gather_particles::<D, true, true>(ctx, nodes, lo_g, strides, chunk, a, inc),
+        // Not called without an option (`grid_to_particle` takes `gather_chunk` then).
+        (false, false) => gather_chunk_body(ctx, nodes, lo_g, strides, chunk),
     }
 }
 
