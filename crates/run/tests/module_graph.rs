@@ -36,15 +36,48 @@ fn crate_sources(src: &Path) -> Vec<(Module, String)> {
     out
 }
 
-/// The source without its unit tests (everything from the first `#[cfg(test)]`) and without
-/// comments, which name paths they do not import.
+/// The source without comments, which name paths they do not import, and without its
+/// `#[cfg(test)]` items (to the end of the item's braces, or its `;`), so that code after a test
+/// module is still read.
 fn code_of(source: &str) -> String {
-    let source = source.split("#[cfg(test)]").next().unwrap_or("");
-    source
+    let code = source
         .lines()
         .map(|l| l.split("//").next().unwrap_or(""))
         .collect::<Vec<_>>()
-        .join("\n")
+        .join("\n");
+    let mut out = String::new();
+    let mut rest = code.as_str();
+    while let Some(at) = rest.find("#[cfg(test)]") {
+        out.push_str(&rest[..at]);
+        let item = &rest[at..];
+        let open = item.find('{');
+        let semi = item.find(';');
+        let end = match (open, semi) {
+            (Some(o), s) if s.is_none_or(|s| o < s) => {
+                let mut depth = 0usize;
+                let mut end = item.len();
+                for (i, c) in item.char_indices().skip(o) {
+                    match c {
+                        '{' => depth += 1,
+                        '}' => {
+                            depth -= 1;
+                            if depth == 0 {
+                                end = i + 1;
+                                break;
+                            }
+                        }
+                        _ => {}
+                    }
+                }
+                end
+            }
+            (_, Some(s)) => s + 1,
+            _ => item.len(),
+        };
+        rest = &item[end..];
+    }
+    out.push_str(rest);
+    out
 }
 
 /// The paths a `use` tree names, braces expanded: `a::{b, c::{d}}` gives `a::b`, `a::c::d`.
@@ -252,4 +285,17 @@ fn a_loop_is_found_and_named() {
     let mut acyclic = graph.clone();
     acyclic.get_mut("c").unwrap().clear();
     assert_eq!(find_loop(&acyclic), None);
+}
+
+#[test]
+fn code_after_a_test_module_is_still_read() {
+    let src = "use crate::a;\n#[cfg(test)]\nmod tests {\n    use crate::b;\n    fn f() { let _x = 1; }\n}\n\
+               use crate::c; // use crate::d\n#[cfg(test)]\nmod more;\nuse crate::e;\n";
+    let code = code_of(src);
+    for kept in ["crate::a", "crate::c", "crate::e"] {
+        assert!(code.contains(kept), "{kept} dropped: {code}");
+    }
+    for dropped in ["crate::b", "crate::d", "mod more"] {
+        assert!(!code.contains(dropped), "{dropped} kept: {code}");
+    }
 }
