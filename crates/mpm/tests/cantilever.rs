@@ -909,11 +909,15 @@ fn tip_tolerance(dim: usize, case: &Beam) -> f64 {
     }
 }
 
-/// Plane strain at the walker's dx with 6 per cell across the thickness, CFL 0.1, against the
-/// elastica (tolerances: `tip_tolerance`).
-#[test]
-fn large_rotation_cantilever_2d() {
-    let cases: Vec<Beam> = [(90.0, 6.0), (135.0, 6.0), (180.0, 6.0), (180.0, 4.0)]
+/// The walker's dx, 6 per cell across the thickness, one beam per (φ in degrees, λ) of `angles`,
+/// run in `D` dimensions and held to `tolerance` of L each, having settled.
+fn check_walker_beams<const D: usize>(
+    angles: &[(f64, f64)],
+    cfl: f64,
+    shape_gradient: bool,
+    tolerance: impl Fn(&Beam) -> f64,
+) {
+    let cases: Vec<Beam> = angles
         .iter()
         .map(|&(phi_deg, lambda)| Beam {
             lambda,
@@ -921,20 +925,30 @@ fn large_rotation_cantilever_2d() {
             dx: WALKER_DX,
             ppc: ROWS6_PPC,
             l_over_h: BEAM_L_OVER_H,
-            cfl: 0.1,
-            shape_gradient: false,
+            cfl,
+            shape_gradient,
         })
         .collect();
-    let outs = run_beams::<2>(&cases);
-    print_beams(2, &cases, &outs);
+    let outs = run_beams::<D>(&cases);
+    print_beams(D, &cases, &outs);
     for (c, o) in cases.iter().zip(&outs) {
         assert!(o.settled, "{c:?} did not settle");
         assert!(
-            o.tip_error < tip_tolerance(2, c),
+            o.tip_error < tolerance(c),
             "{c:?}: tip {:.2}% of L from the elastica",
             100.0 * o.tip_error
         );
     }
+}
+
+/// The four large-rotation cases: 90°, 135° and 180° at λ = 6, and 180° at λ = 4.
+const LARGE_ROTATIONS: [(f64, f64); 4] = [(90.0, 6.0), (135.0, 6.0), (180.0, 6.0), (180.0, 4.0)];
+
+/// Plane strain at the walker's dx with 6 per cell across the thickness, CFL 0.1, against the
+/// elastica (tolerances: `tip_tolerance`).
+#[test]
+fn large_rotation_cantilever_2d() {
+    check_walker_beams::<2>(&LARGE_ROTATIONS, 0.1, false, |c| tip_tolerance(2, c));
 }
 
 /// The same four cases with F updated from the shape functions' gradient, at CFL 0.4: within 1.5%
@@ -942,56 +956,16 @@ fn large_rotation_cantilever_2d() {
 /// 5.82% at this step; docs/validation.md, "A permanent set of the scheme").
 #[test]
 fn large_rotation_cantilever_2d_with_f_from_the_shape_gradient() {
-    let cases: Vec<Beam> = [(90.0, 6.0), (135.0, 6.0), (180.0, 6.0), (180.0, 4.0)]
-        .iter()
-        .map(|&(phi_deg, lambda)| Beam {
-            lambda,
-            phi_deg,
-            dx: WALKER_DX,
-            ppc: ROWS6_PPC,
-            l_over_h: BEAM_L_OVER_H,
-            cfl: 0.4,
-            shape_gradient: true,
-        })
-        .collect();
-    let outs = run_beams::<2>(&cases);
-    print_beams(2, &cases, &outs);
-    for (c, o) in cases.iter().zip(&outs) {
-        assert!(o.settled, "{c:?} did not settle");
-        assert!(
-            o.tip_error < 0.015,
-            "{c:?}: tip {:.2}% of L from the elastica",
-            100.0 * o.tip_error
-        );
-    }
+    check_walker_beams::<2>(&LARGE_ROTATIONS, 0.4, true, |_| 0.015);
 }
 
 /// 3D, a beam two cells wide, the walker's dx, 6 per cell across the thickness, CFL 0.4
 /// (tolerances: `tip_tolerance`).
 #[test]
 fn large_rotation_cantilever_3d() {
-    let cases: Vec<Beam> = [(90.0, 6.0), (180.0, 6.0)]
-        .iter()
-        .map(|&(phi_deg, lambda)| Beam {
-            lambda,
-            phi_deg,
-            dx: WALKER_DX,
-            ppc: ROWS6_PPC,
-            l_over_h: BEAM_L_OVER_H,
-            cfl: 0.4,
-            shape_gradient: false,
-        })
-        .collect();
-    let outs = run_beams::<3>(&cases);
-    print_beams(3, &cases, &outs);
-    for (c, o) in cases.iter().zip(&outs) {
-        assert!(o.settled, "{c:?} did not settle");
-        assert!(
-            o.tip_error < tip_tolerance(3, c),
-            "{c:?}: tip {:.2}% of L from the elastica",
-            100.0 * o.tip_error
-        );
-    }
+    check_walker_beams::<3>(&[(90.0, 6.0), (180.0, 6.0)], 0.4, false, |c| {
+        tip_tolerance(3, c)
+    });
 }
 
 /// The convergence table of docs/validation.md: rows across the thickness at the walker's dx,
