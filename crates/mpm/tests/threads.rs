@@ -355,6 +355,33 @@ fn flip_gives_the_same_bits_for_every_thread_count_instruction_set_and_from_a_sn
 }
 
 #[test]
+fn f_from_the_shape_gradient_gives_the_serial_bits_on_every_thread_count() {
+    let run_with = |threads: usize| {
+        let (mut params, mats, ps) = strip_3d(2e-3, true);
+        params.f_from_shape_gradient = true;
+        let mut sim = Simulation::new(params, mats, ps).unwrap();
+        sim.set_threads(threads).unwrap();
+        run(&mut sim, 200);
+        sim
+    };
+    let serial = run_with(1);
+    for threads in [2, 3] {
+        assert!(bit_identical(
+            run_with(threads).particles(),
+            serial.particles()
+        ));
+    }
+    // It changes the strain: the affine update's state differs.
+    assert!(!bit_identical(&with_threads(1, 200), serial.particles()));
+    // The frozen baseline kernel predates it and says so.
+    let (mut params, mats, ps) = strip_3d(2e-3, true);
+    params.f_from_shape_gradient = true;
+    let mut frozen = Simulation::new(params, mats, ps).unwrap();
+    let e = frozen.set_kernel(StepKernel::FrozenBaseline).unwrap_err();
+    assert!(e.to_string().contains("f_from_shape_gradient"), "{e}");
+}
+
+#[test]
 fn flip_against_the_symmetry_plane_follows_the_full_body_on_any_thread_count() {
     let centre = 2.05e-3;
     let (params, mats, ps) = strip_3d(centre, false);

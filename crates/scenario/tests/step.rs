@@ -127,6 +127,39 @@ fn the_final_step_is_checked_on_request() {
 /// inf), stays out of resolved files at its default (so the thesis presets' files are unchanged),
 /// and a negative time is refused with the key.
 #[test]
+fn physics_strain_update_is_validated_and_reaches_the_engine() {
+    let shape_of = |s: &Scenario| {
+        s.build::<2>(&human_design())
+            .unwrap()
+            .params()
+            .f_from_shape_gradient
+    };
+    let s = scenario(&["dim=2", "physics.strain_update=\"shape-gradient\""]);
+    assert!(shape_of(&s));
+    assert!(s
+        .to_toml()
+        .lines()
+        .any(|l| l == "strain_update = \"shape-gradient\""));
+    let default = scenario(&["dim=2"]);
+    assert!(!shape_of(&default));
+    assert!(!default
+        .to_toml()
+        .lines()
+        .any(|l| l.starts_with("strain_update")));
+    let e = Scenario::load(
+        None,
+        None,
+        &["physics.strain_update=\"gradient\"".to_string()],
+    )
+    .unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("physics.strain_update") && msg.contains("shape-gradient"),
+        "{msg}"
+    );
+}
+
+#[test]
 fn physics_flip_time_is_validated_and_reaches_the_engine_as_a_fraction_per_step() {
     let flip_of = |s: &Scenario| s.build::<2>(&human_design()).unwrap().params().flip;
     let s = scenario(&["dim=2", "time.dt_s=7e-7", "physics.flip_time_s=7e-5"]);
