@@ -219,6 +219,14 @@ def run(args):
                   f'{row["distance_mm"]} mm ({row["wall_s"]} s)', flush=True)
 
 
+def table(w, title, header):
+    """A table's heading line (`title` begins with "\\n## " and ends with "\\n"), `header` row and
+    the separator row under it."""
+    w(title)
+    w(header)
+    w("|" + "---|" * (header.count("|") - 1))
+
+
 def report(_args):
     rows = load()
     by_ident = {row_ident(r): r for r in rows}
@@ -244,24 +252,20 @@ def report(_args):
         r = find("human", 0.1, step(), t)
         if r:
             w(f'| {name.get(t, t)} | {float(r["distance_mm"]):.4f} / {float(r["rise_um"]):.1f} |')
-    w("\n## Against the step (human design, dx 0.1 mm)\n")
-    w("| flip_time_s | CFL 0.126 (7e-7 s) | 0.063 | 0.0315 | 0.0158 |")
-    w("|---|---|---|---|---|")
+    table(w, "\n## Against the step (human design, dx 0.1 mm)\n",
+              "| flip_time_s | CFL 0.126 (7e-7 s) | 0.063 | 0.0315 | 0.0158 |")
     for t in DT_TAUS:
         w(distances(name.get(t, t), [find("human", 0.1, step(k=k), t) for k in (1, 2, 4, 8)]))
-    w("\n## Against dx at the thesis's CFL number (human design)\n")
-    w("| flip_time_s | 0.1 mm | 0.07 | 0.05 | 0.035 |")
-    w("|---|---|---|---|---|")
+    table(w, "\n## Against dx at the thesis's CFL number (human design)\n",
+              "| flip_time_s | 0.1 mm | 0.07 | 0.05 | 0.035 |")
     for t in DT_TAUS:
         w(distances(name.get(t, t), [find("human", dx, step(dx), t) for dx in (0.1, 0.07, 0.05, 0.035)]))
-    w("\n## Against dx at a quarter of the thesis's CFL number (human design)\n")
-    w("| flip_time_s | 0.1 mm | 0.07 | 0.05 |")
-    w("|---|---|---|---|")
+    table(w, "\n## Against dx at a quarter of the thesis's CFL number (human design)\n",
+              "| flip_time_s | 0.1 mm | 0.07 | 0.05 |")
     t = repr(TAU_DAMPING)
     w(distances(name[t], [find("human", dx, step(dx, 4), t) for dx in (0.1, 0.07, 0.05)]))
-    w("\n## The floor's contact band about 0.2 mm thick at every dx (human design)\n")
-    w("| | dx 0.1 mm, 2 layers | 0.07, 3 layers | 0.05, 4 layers |")
-    w("|---|---|---|---|")
+    table(w, "\n## The floor's contact band about 0.2 mm thick at every dx (human design)\n",
+              "| | dx 0.1 mm, 2 layers | 0.07, 3 layers | 0.05, 4 layers |")
     for t, k, label in (("0", 1, "APIC, thesis CFL number"),
                         (repr(TAU_DAMPING), 4, "tau = 1/gamma, a quarter of it")):
         w(distances(label, [find("human", dx, step(dx, k), t, layers)
@@ -301,10 +305,8 @@ def placement(find, w):
                 (repr(TAU_DAMPING), 4, "tau = 1/gamma, a quarter of it"))
     if not any(find("human", 0.1, step(0.1, k), t, 2, 2, 6, 0.2, SHIFTS[0]) for t, k, _ in variants):
         return
-    w("\n## Where the lattice sits on the grid (human design, the robot moved along y by 0, 1/4, "
-      "1/2, 3/4 of a cell): distance (mm) per placement; mean, spread (max - min) in % of the mean\n")
-    w("| | dx (mm) | 0 | 1/4 | 1/2 | 3/4 | mean | spread |")
-    w("|---|---|---|---|---|---|---|---|")
+    table(w, "\n## Where the lattice sits on the grid (human design, the robot moved along y by 0, 1/4, "
+      "1/2, 3/4 of a cell): distance (mm) per placement; mean, spread (max - min) in % of the mean\n", "| | dx (mm) | 0 | 1/4 | 1/2 | 3/4 | mean | spread |")
     for t, k, label in variants:
         for dx in (0.1, 0.07, 0.05):
             got = [find("human", dx, step(dx, k), t, 2, 2, 6, 0.2, sh) for sh in (0,) + SHIFTS]
@@ -322,10 +324,8 @@ def strides(find, w):
            for t, k, label in variants for dx in (0.1, 0.07, 0.05, 0.035)]
     if not any(r for _, _, r in got):
         return
-    w("\n## The advance per field cycle over 0.5 s, one step for every dx (human design): "
-      "central segment's advance (mm) in each 0.1 s cycle\n")
-    w("| | dx (mm) | CFL number | cycle 1 | 2 | 3 | 4 | 5 | distance |")
-    w("|---|---|---|---|---|---|---|---|---|")
+    table(w, "\n## The advance per field cycle over 0.5 s, one step for every dx (human design): "
+      "central segment's advance (mm) in each 0.1 s cycle\n", "| | dx (mm) | CFL number | cycle 1 | 2 | 3 | 4 | 5 | distance |")
     for label, dx, r in got:
         if r:
             cfl = 0.126 * float(r["dt_s"]) / THESIS_DT * 0.1 / dx
@@ -343,10 +343,8 @@ def shape_gradient(find, w):
     dxs = (0.1, 0.07, 0.05)
     if not any(find("human", dx, f(dx), t, 2, 2, 6, d, 0, sg) for _, t, f, d in variants for dx in dxs):
         return
-    w("\n## F from the shape functions' gradient (human design): distance (mm), affine / shape "
-      "gradient\n")
-    w("| | dx 0.1 mm | 0.07 | 0.05 |")
-    w("|---|---|---|---|")
+    table(w, "\n## F from the shape functions' gradient (human design): distance (mm), affine / shape "
+      "gradient\n", "| | dx 0.1 mm | 0.07 | 0.05 |")
     cell = lambda r: f'{float(r["distance_mm"]):.4f}' if r else "–"
     for label, t, f, d in variants:
         w(f"| {label} | " + " | ".join(
@@ -385,10 +383,8 @@ def two_against_three(find, designs, w):
                 flip[(d, dim)] = (float(r["distance_mm"]), float(r["rise_um"]))
     if not any(k[1] == 3 for k in flip):
         return
-    w("\n## 2D against 3D at [2, 2, 8] (dx 0.1 mm, thesis step, 3D on the half strip): "
-      "distance (mm) / rise (um), * above 6.6 um\n")
-    w("| design | APIC 2D | APIC 3D | tau = 1/gamma 2D | tau = 1/gamma 3D |")
-    w("|---|---|---|---|---|")
+    table(w, "\n## 2D against 3D at [2, 2, 8] (dx 0.1 mm, thesis step, 3D on the half strip): "
+      "distance (mm) / rise (um), * above 6.6 um\n", "| design | APIC 2D | APIC 3D | tau = 1/gamma 2D | tau = 1/gamma 3D |")
     cell = lambda v: f"{v[0]:.3f} / {v[1]:.1f}{' *' if v[1] > 6.6 else ''}" if v else "–"
     for d in designs:
         w(f"| {d} | " + " | ".join(cell(m.get((d, dim))) for m in (apic, flip) for dim in (2, 3))
@@ -413,10 +409,8 @@ def past_the_window(find, w):
             for d in ("human", "cmaes-direction-seed2", "ga-thesis-seed1")]
     if not any(r for _, _, r in rows):
         return
-    w("\n## Past the window: 1.2 s in 2D at [2, 2, 8] (dx 0.1 mm, thesis step): distance (mm) / "
-      "rise (um)\n")
-    w("| design | APIC | tau = 1/gamma |")
-    w("|---|---|---|")
+    table(w, "\n## Past the window: 1.2 s in 2D at [2, 2, 8] (dx 0.1 mm, thesis step): distance (mm) / "
+      "rise (um)\n", "| design | APIC | tau = 1/gamma |")
     cell = lambda r: f'{float(r["distance_mm"]):.3f} / {float(r["rise_um"]):.1f}' if r else "–"
     for d, a, f in rows:
         w(f"| {d} | {cell(a)} | {cell(f)} |")
