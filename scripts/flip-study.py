@@ -306,7 +306,8 @@ def placement(find, w):
     if not any(find("human", 0.1, step(0.1, k), t, 2, 2, 6, 0.2, SHIFTS[0]) for t, k, _ in variants):
         return
     table(w, "\n## Where the lattice sits on the grid (human design, the robot moved along y by 0, 1/4, "
-      "1/2, 3/4 of a cell): distance (mm) per placement; mean, spread (max - min) in % of the mean\n", "| | dx (mm) | 0 | 1/4 | 1/2 | 3/4 | mean | spread |")
+      "1/2, 3/4 of a cell): distance (mm) per placement; mean, spread (max - min) in % of the mean\n",
+          "| | dx (mm) | 0 | 1/4 | 1/2 | 3/4 | mean | spread |")
     for t, k, label in variants:
         for dx in (0.1, 0.07, 0.05):
             got = [find("human", dx, step(dx, k), t, 2, 2, 6, 0.2, sh) for sh in (0,) + SHIFTS]
@@ -325,7 +326,8 @@ def strides(find, w):
     if not any(r for _, _, r in got):
         return
     table(w, "\n## The advance per field cycle over 0.5 s, one step for every dx (human design): "
-      "central segment's advance (mm) in each 0.1 s cycle\n", "| | dx (mm) | CFL number | cycle 1 | 2 | 3 | 4 | 5 | distance |")
+      "central segment's advance (mm) in each 0.1 s cycle\n",
+          "| | dx (mm) | CFL number | cycle 1 | 2 | 3 | 4 | 5 | distance |")
     for label, dx, r in got:
         if r:
             cfl = 0.126 * float(r["dt_s"]) / THESIS_DT * 0.1 / dx
@@ -344,7 +346,8 @@ def shape_gradient(find, w):
     if not any(find("human", dx, f(dx), t, 2, 2, 6, d, 0, sg) for _, t, f, d in variants for dx in dxs):
         return
     table(w, "\n## F from the shape functions' gradient (human design): distance (mm), affine / shape "
-      "gradient\n", "| | dx 0.1 mm | 0.07 | 0.05 |")
+      "gradient\n",
+          "| | dx 0.1 mm | 0.07 | 0.05 |")
     cell = lambda r: f'{float(r["distance_mm"]):.4f}' if r else "–"
     for label, t, f, d in variants:
         w(f"| {label} | " + " | ".join(
@@ -384,7 +387,8 @@ def two_against_three(find, designs, w):
     if not any(k[1] == 3 for k in flip):
         return
     table(w, "\n## 2D against 3D at [2, 2, 8] (dx 0.1 mm, thesis step, 3D on the half strip): "
-      "distance (mm) / rise (um), * above 6.6 um\n", "| design | APIC 2D | APIC 3D | tau = 1/gamma 2D | tau = 1/gamma 3D |")
+      "distance (mm) / rise (um), * above 6.6 um\n",
+          "| design | APIC 2D | APIC 3D | tau = 1/gamma 2D | tau = 1/gamma 3D |")
     cell = lambda v: f"{v[0]:.3f} / {v[1]:.1f}{' *' if v[1] > 6.6 else ''}" if v else "–"
     for d in designs:
         w(f"| {d} | " + " | ".join(cell(m.get((d, dim))) for m in (apic, flip) for dim in (2, 3))
@@ -410,7 +414,8 @@ def past_the_window(find, w):
     if not any(r for _, _, r in rows):
         return
     table(w, "\n## Past the window: 1.2 s in 2D at [2, 2, 8] (dx 0.1 mm, thesis step): distance (mm) / "
-      "rise (um)\n", "| design | APIC | tau = 1/gamma |")
+      "rise (um)\n",
+          "| design | APIC | tau = 1/gamma |")
     cell = lambda r: f'{float(r["distance_mm"]):.3f} / {float(r["rise_um"]):.1f}' if r else "–"
     for d, a, f in rows:
         w(f"| {d} | {cell(a)} | {cell(f)} |")
