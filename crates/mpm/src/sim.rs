@@ -61,7 +61,8 @@ pub struct SimParams {
     /// the per-step loss, any α < 1 loses 1 − α of it per step (a caller that wants the same loss
     /// per unit time for every step passes exp(−dt/τ), as the scenario's `physics.flip_time_s`
     /// does). The strain and the positions still follow the grid (APIC). It costs a second
-    /// scatter and a second gather: 1.7× the instructions of a 2D step. See `transfer::flip` and
+    /// scatter and a second sum on grid-to-particle's stencil walk: 1.56× the instructions of a 2D
+    /// step. See `transfer::flip` and
     /// docs/validation.md, "FLIP".
     #[serde(default, skip_serializing_if = "is_zero")]
     pub flip: f64,

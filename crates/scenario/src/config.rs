@@ -168,7 +168,7 @@ pub struct PhysicsConfig {
     /// step, so that results depend on the step (docs/validation.md, "FLIP"). With τ > 0 a step of
     /// dt keeps the fraction exp(−dt/τ) of it (`SimParams::flip`), the same loss per unit time for
     /// every dt well below τ; `inf` keeps all of it (pure FLIP, which lets noise build up).
-    /// Costs 1.7× the instructions of a 2D step. Written into resolved files only when not 0.
+    /// Costs 1.56× the instructions of a 2D step. Written into resolved files only when not 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub flip_time_s: f64,
     /// What each particle's deformation gradient F is updated from: `"affine"` (default, the
