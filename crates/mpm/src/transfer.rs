@@ -1704,7 +1704,13 @@ fn velocity_and_gradient<const D: usize, const FLIP: bool>(
 /// Σ v_i ⊗ ∇w_i(x_p) over the particle's stencil (`block`, strides `s0` and `s1` as in
 /// [`velocity_and_gradient`]): the velocity gradient of the B-spline interpolation itself, with
 /// ∂w/∂x of the quadratic spline (fx − 1.5, −2·(fx − 1), fx − 0.5)/dx for the three nodes of an
-/// axis. Plain scalar code: only [`crate::SimParams::f_from_shape_gradient`] uses it.
+/// axis. Only [`crate::SimParams::f_from_shape_gradient`] uses it.
+///
+/// Column by column on the node vectors: column c gathers node · ∂w/∂x_c, a product of one
+/// derivative and D − 1 weights taken in axis order, added node by node in stencil order, so each
+/// entry sees the same operations as the scalar sum g[r][c] += v[r]·∂w/∂x_c it replaced (the same
+/// bits, fewer instructions). In 3D the products of a stencil row's three nodes come from one
+/// vector product with the third axis's weights, as in [`velocity_and_gradient`].
 #[inline(always)]
 fn shape_gradient<const D: usize>(
     block: &[Node],
@@ -1717,28 +1723,51 @@ fn shape_gradient<const D: usize>(
         let f = wts.fx[d];
         [(f - 1.5) / dx, -2.0 * (f - 1.0) / dx, (f - 0.5) / dx]
     });
-    let nk = third_axis_len(D);
-    let mut g = Matrix::<D>::zeros();
+    let w = &wts.w;
+    let mut g = [V4::zero(); D];
+    let mut g2 = Matrix::<D>::zeros();
     for i in 0..3 {
         for j in 0..3 {
-            for k in 0..nk {
-                let v = &block[i * s0 + j * s1 + k];
-                let mut grad = [0.0 as Real; D];
-                for (a, ga) in grad.iter_mut().enumerate() {
-                    let o = [i, j, k];
-                    *ga = (0..D)
-                        .map(|b| if a == b { dw[b][o[b]] } else { wts.w[b][o[b]] })
-                        .product();
+            let row = i * s0 + j * s1;
+            if D == 3 {
+                // ∂w/∂x_c of the row's nodes k = 0, 1, 2, lane by lane: ((a·b)·c) as the scalar
+                // product over the axes.
+                let wk = V4::load(&[w[2][0], w[2][1], w[2][2], 0.0]);
+                let dwk = V4::load(&[dw[2][0], dw[2][1], dw[2][2], 0.0]);
+                let r = [
+                    V4::splat(dw[0][i] * w[1][j]).mul(wk),
+                    V4::splat(w[0][i] * dw[1][j]).mul(wk),
+                    V4::splat(w[0][i] * w[1][j]).mul(dwk),
+                ];
+                for k in 0..3 {
+                    let node = V4::load(&block[row + k]);
+                    for c in 0..3 {
+                        let dwc = match k {
+                            0 => r[c].lane::<0>(),
+                            1 => r[c].lane::<85>(),
+                            _ => r[c].lane::<170>(),
+                        };
+                        g[c] = g[c].add(node.mul(dwc));
+                    }
                 }
+            } else {
+                // In 2D LLVM makes one packed product and sum of the four entries out of the
+                // scalar form, fewer instructions than two node vectors (measured).
+                let v = &block[row];
+                let grad = [dw[0][i] * w[1][j], w[0][i] * dw[1][j]];
                 for r in 0..D {
                     for c in 0..D {
-                        g[(r, c)] += v[r] * grad[c];
+                        g2[(r, c)] += v[r] * grad[c];
                     }
                 }
             }
         }
     }
-    g
+    if D == 2 {
+        return g2;
+    }
+    let g = g.map(V4::to_array);
+    Matrix::<D>::from_fn(|r, c| g[c][r])
 }
 
 /// F ← F + (dt·C)·F as a compensated sum (Fast2Sum, entry by entry): returns the rounded sum and
