@@ -1706,11 +1706,12 @@ fn velocity_and_gradient<const D: usize, const FLIP: bool>(
 /// ∂w/∂x of the quadratic spline (fx − 1.5, −2·(fx − 1), fx − 0.5)/dx for the three nodes of an
 /// axis. Only [`crate::SimParams::f_from_shape_gradient`] uses it.
 ///
-/// Column by column on the node vectors: column c gathers node · ∂w/∂x_c, a product of one
-/// derivative and D − 1 weights taken in axis order, added node by node in stencil order, so each
-/// entry sees the same operations as the scalar sum g[r][c] += v[r]·∂w/∂x_c it replaced (the same
-/// bits, fewer instructions). In 3D the products of a stencil row's three nodes come from one
-/// vector product with the third axis's weights, as in [`velocity_and_gradient`].
+/// In 3D factored by axes on the node vectors, column c = Σ_i u_i Σ_j u_j Σ_k u_k·v_ijk with u the
+/// derivative on axis c and the weights on the others: a stencil row's two sums over k (weights
+/// and derivatives of the third axis) serve all three columns, so a node costs two products and
+/// two sums instead of a gradient of its own per column. In 2D LLVM makes one packed product and
+/// sum of the four entries per node out of the scalar form, fewer instructions than node vectors
+/// (measured), so 2D keeps it.
 #[inline(always)]
 fn shape_gradient<const D: usize>(
     block: &[Node],
@@ -1724,47 +1725,48 @@ fn shape_gradient<const D: usize>(
         [(f - 1.5) / dx, -2.0 * (f - 1.0) / dx, (f - 0.5) / dx]
     });
     let w = &wts.w;
-    let mut g = [V4::zero(); D];
-    let mut g2 = Matrix::<D>::zeros();
-    for i in 0..3 {
-        for j in 0..3 {
-            let row = i * s0 + j * s1;
-            if D == 3 {
-                // ∂w/∂x_c of the row's nodes k = 0, 1, 2, lane by lane: ((a·b)·c) as the scalar
-                // product over the axes.
-                let wk = V4::load(&[w[2][0], w[2][1], w[2][2], 0.0]);
-                let dwk = V4::load(&[dw[2][0], dw[2][1], dw[2][2], 0.0]);
-                let r = [
-                    V4::splat(dw[0][i] * w[1][j]).mul(wk),
-                    V4::splat(w[0][i] * dw[1][j]).mul(wk),
-                    V4::splat(w[0][i] * w[1][j]).mul(dwk),
-                ];
-                for k in 0..3 {
-                    let node = V4::load(&block[row + k]);
-                    for c in 0..3 {
-                        let dwc = match k {
-                            0 => r[c].lane::<0>(),
-                            1 => r[c].lane::<85>(),
-                            _ => r[c].lane::<170>(),
-                        };
-                        g[c] = g[c].add(node.mul(dwc));
-                    }
-                }
-            } else {
-                // In 2D LLVM makes one packed product and sum of the four entries out of the
-                // scalar form, fewer instructions than two node vectors (measured).
-                let v = &block[row];
+    if D == 2 {
+        let mut g = Matrix::<D>::zeros();
+        for i in 0..3 {
+            for j in 0..3 {
+                let v = &block[i * s0 + j];
                 let grad = [dw[0][i] * w[1][j], w[0][i] * dw[1][j]];
                 for r in 0..D {
                     for c in 0..D {
-                        g2[(r, c)] += v[r] * grad[c];
+                        g[(r, c)] += v[r] * grad[c];
                     }
                 }
             }
         }
+        return g;
     }
-    if D == 2 {
-        return g2;
+    let wk: [V4; 3] = std::array::from_fn(|k| V4::splat(w[2][k]));
+    let dwk: [V4; 3] = std::array::from_fn(|k| V4::splat(dw[2][k]));
+    let mut g = [V4::zero(); 3];
+    for i in 0..3 {
+        // The sums over the plane i: the second axis's weights for columns 0 and 2, its
+        // derivatives for column 1.
+        let (mut p0, mut p1, mut p2) = (V4::zero(), V4::zero(), V4::zero());
+        for j in 0..3 {
+            let row = i * s0 + j * s1;
+            debug_assert!(row + 2 < block.len());
+            let (mut a, mut b) = (V4::zero(), V4::zero());
+            for k in 0..3 {
+                // SAFETY: row + k ≤ 2·s0 + 2·s1 + 2 < span = block.len(), as in
+                // `velocity_and_gradient`.
+                let node = V4::load(unsafe { block.get_unchecked(row + k) });
+                a = a.add(node.mul(wk[k]));
+                b = b.add(node.mul(dwk[k]));
+            }
+            let (wj, dwj) = (V4::splat(w[1][j]), V4::splat(dw[1][j]));
+            p0 = p0.add(a.mul(wj));
+            p1 = p1.add(a.mul(dwj));
+            p2 = p2.add(b.mul(wj));
+        }
+        let (wi, dwi) = (V4::splat(w[0][i]), V4::splat(dw[0][i]));
+        g[0] = g[0].add(p0.mul(dwi));
+        g[1] = g[1].add(p1.mul(wi));
+        g[2] = g[2].add(p2.mul(wi));
     }
     let g = g.map(V4::to_array);
     Matrix::<D>::from_fn(|r, c| g[c][r])

@@ -355,19 +355,20 @@ fn flip_gives_the_same_bits_for_every_thread_count_instruction_set_and_from_a_sn
 }
 
 #[test]
-fn f_from_the_shape_gradient_gives_the_serial_bits_on_every_thread_count() {
-    let run_with = |threads: usize| {
+fn f_from_the_shape_gradient_gives_the_serial_bits_on_every_thread_count_and_instruction_set() {
+    let run_with = |threads: usize, simd: Simd| {
         let (mut params, mats, ps) = strip_3d(2e-3, true);
         params.f_from_shape_gradient = true;
         let mut sim = Simulation::new(params, mats, ps).unwrap();
+        sim.set_simd(simd).unwrap();
         sim.set_threads(threads).unwrap();
         run(&mut sim, 200);
         sim
     };
-    let serial = run_with(1);
-    for threads in [2, 3] {
+    let serial = run_with(1, Simd::Baseline);
+    for threads in [1, 2, 3] {
         assert!(bit_identical(
-            run_with(threads).particles(),
+            run_with(threads, Simd::detect()).particles(),
             serial.particles()
         ));
     }
