@@ -10,7 +10,9 @@ the human design are then simulated
   - in 3D, in the run's own scenario (`simulate --run SEED_DIR --dim 3`), half of the strip
     against the mirror plane (`domain.mirror_x=on`, which moves the distance by 2e-6
     relative on the human design, docs/keys.md), and
-  - in 2D at the `accurate` preset (`simulate --preset accurate --dim 2`).
+  - in 2D at the `accurate` preset as it was when the check ran (`simulate --dim 2` with the
+    friction floor, [2, 2, 8] per cell and the final-step check spelled out: the preset has since
+    gained `physics.strain_update = "shape-gradient"`, which the recorded column predates).
 
 Each simulation goes to STUDY/front-check/<name>/<model>/ and is skipped when its summary.json
 exists, so an interrupted check continues where it stopped. The table STUDY/front-check.csv
@@ -33,7 +35,9 @@ from walker_study import simulate_once
 MODELS = {
     # name: (extra arguments, whether the run's own scenario is used)
     "3d-thesis": (["--dim", "3", "--set", "domain.mirror_x=on"], True),
-    "2d-accurate": (["--dim", "2", "--preset", "accurate"], False),
+    "2d-accurate": (["--dim", "2", "--set", 'boundary.floor={ rule = "friction", mu = 1.0 }',
+                     "--set", "sampling.per_cell_per_axis=[2, 2, 8]",
+                     "--set", "fitness.check_final_step=true"], False),
 }
 
 

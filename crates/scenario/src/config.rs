@@ -175,8 +175,8 @@ pub struct PhysicsConfig {
     /// original's MLS-MPM: the transfer's affine matrix C) or `"shape-gradient"` (the B-spline's
     /// own velocity gradient Σ v_i ⊗ ∇w_i). Under cyclic bending "affine" lets F drift from the
     /// positions (a strip bent and released keeps 8% of its arch per cycle at dx 0.1 mm, against
-    /// 0.4%: docs/validation.md, "A permanent set of the scheme"). Written into resolved files
-    /// only when not "affine".
+    /// 0.4%: docs/validation.md, "A permanent set of the scheme"); the `accurate` preset uses
+    /// "shape-gradient". Written into resolved files only when not "affine".
     #[serde(default = "d_strain_update", skip_serializing_if = "is_affine")]
     pub strain_update: String,
 }

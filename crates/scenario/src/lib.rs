@@ -62,7 +62,9 @@ pub const PRESETS: [&str; 3] = ["thesis", "thesis-code", "accurate"];
 /// random particles at 10¹³ per m³, the all-segment absolute height rule). `accurate` is the
 /// `thesis` walker with a floor whose grip does not grow with the number of steps (Coulomb
 /// friction, μ = 1, instead of the stick rule), 8 particle rows per cell across the thickness,
-/// and the rules checked at the last step too (docs/validation.md, "The step").
+/// F updated from the shape functions' gradient (no permanent set under cyclic bending), and the
+/// rules checked at the last step too (docs/validation.md, "The step" and "The walker's dx
+/// dependence").
 pub fn preset_scenario(name: &str) -> Result<Table, ScenarioError> {
     let text = match name {
         "thesis" => "",
@@ -85,6 +87,8 @@ rule = "friction"
 mu = 1.0
 [sampling]
 per_cell_per_axis = [2, 2, 8]
+[physics]
+strain_update = "shape-gradient"
 [fitness]
 check_final_step = true
 "#

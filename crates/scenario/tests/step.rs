@@ -123,9 +123,9 @@ fn the_final_step_is_checked_on_request() {
     assert!(checked.fitness_mm < 0.0);
 }
 
-/// `physics.flip_time_s` reaches the engine as the fraction exp(−dt/τ) of a step (0 for 0, 1 for
-/// inf), stays out of resolved files at its default (so the thesis presets' files are unchanged),
-/// and a negative time is refused with the key.
+/// `physics.strain_update` reaches the engine, stays out of resolved files at its default (so the
+/// thesis presets' files are unchanged), is what `accurate` sets, and a misspelt value is refused
+/// with the key and the allowed values.
 #[test]
 fn physics_strain_update_is_validated_and_reaches_the_engine() {
     let shape_of = |s: &Scenario| {
@@ -146,6 +146,10 @@ fn physics_strain_update_is_validated_and_reaches_the_engine() {
         .to_toml()
         .lines()
         .any(|l| l.starts_with("strain_update")));
+    let accurate = Scenario::load(None, Some("accurate"), &["dim=2".to_string()]).unwrap();
+    assert!(shape_of(&accurate));
+    let thesis = Scenario::load(None, Some("thesis"), &["dim=2".to_string()]).unwrap();
+    assert!(!shape_of(&thesis));
     let e = Scenario::load(
         None,
         None,
@@ -159,6 +163,9 @@ fn physics_strain_update_is_validated_and_reaches_the_engine() {
     );
 }
 
+/// `physics.flip_time_s` reaches the engine as the fraction exp(−dt/τ) of a step (0 for 0, 1 for
+/// inf), stays out of resolved files at its default (so the thesis presets' files are unchanged),
+/// and a negative time is refused with the key.
 #[test]
 fn physics_flip_time_is_validated_and_reaches_the_engine_as_a_fraction_per_step() {
     let flip_of = |s: &Scenario| s.build::<2>(&human_design()).unwrap().params().flip;
