@@ -1,7 +1,8 @@
 //! Free vibration of the walker's strip (2D, no gravity, no damping, no contact) at several time
 //! steps: how much of its motion the scheme itself dissipates per unit time, and whether that
 //! depends on the step (docs/validation.md, "The step" and "FLIP"). The regression test runs in
-//! CI; the table is a diagnostic, run by hand (STEP_FLIP sets `SimParams::flip`, default 0):
+//! CI; the table is a diagnostic, run by hand (STEP_FLIP sets `SimParams::flip`, default 0;
+//! STEP_SHAPE=1 sets `SimParams::f_from_shape_gradient`):
 //!
 //!     STEP_CFLS="0.126,0.0315,0.0158" STEP_FLIP=1 cargo test -p magevo-mpm --release \
 //!         --test step_dissipation -- --ignored --nocapture
@@ -14,8 +15,12 @@ use magevo_mpm::*;
 
 /// The strip's bending amplitude (max − min of the end's height above the centre's) in each 10 ms
 /// window of `windows` (of 10 ms each), after a field normal to the strip is switched on at t = 0,
-/// with FLIP fraction `flip`.
+/// with FLIP fraction `flip`, and F from the shape functions' gradient where `shape`.
 fn amplitudes(cfl: f64, flip: f64, windows: usize) -> Vec<f64> {
+    amplitudes_with(cfl, flip, false, windows)
+}
+
+fn amplitudes_with(cfl: f64, flip: f64, shape: bool, windows: usize) -> Vec<f64> {
     let dx = 1e-4;
     let (length, thickness) = (3.7e-3, 0.185e-3);
     let material = walker_material();
@@ -23,6 +28,7 @@ fn amplitudes(cfl: f64, flip: f64, windows: usize) -> Vec<f64> {
     let dt = cfl * dx / c;
     let params = SimParams {
         flip,
+        f_from_shape_gradient: shape,
         ..quiet_params::<2>(dx, 100, dt)
     };
     let mut ps = ParticleSet::<2>::new();
@@ -98,8 +104,9 @@ fn free_vibration_against_the_step() {
         "| CFL | 0–10 ms | 10–20 ms | 20–30 ms | 30–40 ms |  (end − centre height, max − min, mm)"
     );
     let flip: f64 = std::env::var("STEP_FLIP").map_or(0.0, |s| s.parse().unwrap());
+    let shape = std::env::var("STEP_SHAPE").is_ok_and(|s| s == "1");
     for cfl in cfls {
-        let a = amplitudes(cfl, flip, 4);
+        let a = amplitudes_with(cfl, flip, shape, 4);
         println!(
             "| {cfl} | {:.4} | {:.4} | {:.4} | {:.4} |",
             a[0], a[1], a[2], a[3]

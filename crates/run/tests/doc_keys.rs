@@ -81,6 +81,7 @@ fn the_keys_page_lists_every_key_and_only_keys() {
                 "scenario.time.cfl=0.2",
                 "scenario.physics.flip_time_s=7e-5",
                 "scenario.physics.strain_update=\"shape-gradient\"",
+                "scenario.physics.plane=\"stress\"",
                 "scenario.limits.max_particles=6000000",
                 "scenario.fitness.segment=3",
                 "scenario.fitness.gait.cycle_s=0.1",

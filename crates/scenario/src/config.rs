@@ -179,6 +179,23 @@ pub struct PhysicsConfig {
     /// "shape-gradient". Written into resolved files only when not "affine".
     #[serde(default = "d_strain_update", skip_serializing_if = "is_affine")]
     pub strain_update: String,
+    /// The 2D model's out-of-plane condition: `"strain"` (default, the original's: no stretch
+    /// across the strip's width, as in a strip infinitely wide) or `"stress"` (no stress across it,
+    /// as in a narrow one), the latter as the plane-strain model with the bulk modulus that gives
+    /// plane stress's small-strain response, K' = 2λG/(λ + 2G) + 2G/3 with λ = K − 2G/3 (the same
+    /// shear modulus; bending stiffness E instead of E/(1 − ν²), 1.29× less at ν = 0.475). The
+    /// walker's 1.5 mm wide strip lies between the two (docs/validation.md). Ignored in 3D.
+    /// Written into resolved files only when not "strain".
+    #[serde(default = "d_plane", skip_serializing_if = "is_plane_strain")]
+    pub plane: String,
+}
+
+fn d_plane() -> String {
+    "strain".into()
+}
+
+fn is_plane_strain(s: &str) -> bool {
+    s == "strain"
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -207,6 +224,7 @@ impl Default for PhysicsConfig {
             damping: d_damping(),
             flip_time_s: 0.0,
             strain_update: d_strain_update(),
+            plane: d_plane(),
         }
     }
 }
@@ -785,6 +803,13 @@ impl PhysicsConfig {
                 "physics.strain_update",
                 self.strain_update.clone(),
                 "\"affine\" or \"shape-gradient\"",
+            );
+        }
+        if !["strain", "stress"].contains(&self.plane.as_str()) {
+            return bad(
+                "physics.plane",
+                self.plane.clone(),
+                "\"strain\" or \"stress\" (the 2D model's out-of-plane condition)",
             );
         }
         Ok(())

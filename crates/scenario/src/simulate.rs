@@ -328,17 +328,24 @@ impl Scenario {
         let c = &self.config;
         let axes = model_axes(D);
         let mm = 1e-3;
+        let plane_stress = D == 2 && c.physics.plane == "stress";
         let materials: Vec<Material> = c
             .materials
             .iter()
             .map(|m| {
+                let (shear, bulk) = (m.shear_modulus, m.bulk_modulus);
+                let bulk = if plane_stress {
+                    plane_stress_bulk_modulus(shear, bulk)
+                } else {
+                    bulk
+                };
                 if m.law == "linear-elastic" {
                     Material::LinearElastic(LinearElastic {
-                        shear_modulus: m.shear_modulus,
-                        bulk_modulus: m.bulk_modulus,
+                        shear_modulus: shear,
+                        bulk_modulus: bulk,
                     })
                 } else {
-                    Material::NeoHookean(NeoHookean::new(m.shear_modulus, m.bulk_modulus))
+                    Material::NeoHookean(NeoHookean::new(shear, bulk))
                 }
             })
             .collect();
@@ -919,4 +926,12 @@ mod tests {
             .unwrap();
         assert_eq!(c.0, vec![0, 7, 11, 14, 21, 22, 28]);
     }
+}
+
+/// The bulk modulus that makes the plane-strain model respond as plane stress at small strain
+/// (`physics.plane = "stress"`): plane stress is plane strain with λ' = 2λG/(λ + 2G), the shear
+/// modulus G unchanged, so K' = λ' + 2G/3 with λ = K − 2G/3.
+pub fn plane_stress_bulk_modulus(shear: f64, bulk: f64) -> f64 {
+    let lambda = bulk - 2.0 * shear / 3.0;
+    2.0 * lambda * shear / (lambda + 2.0 * shear) + 2.0 * shear / 3.0
 }

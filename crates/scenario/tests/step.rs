@@ -190,3 +190,40 @@ fn physics_flip_time_is_validated_and_reaches_the_engine_as_a_fraction_per_step(
         "{msg}"
     );
 }
+
+/// `physics.plane = "stress"` gives the 2D model plane stress's small-strain stiffness (the
+/// bending modulus E, not E/(1 − ν²)), leaves 3D alone, stays out of resolved files at its
+/// default, and a misspelt value is refused with the key and the allowed values.
+#[test]
+fn physics_plane_stress_softens_the_2d_material_only() {
+    use magevo_mpm::Material;
+    let moduli = |m: &Material| match m {
+        Material::NeoHookean(n) => (n.shear_modulus, n.bulk_modulus),
+        other => panic!("the walker's material is neo-Hookean, not {other:?}"),
+    };
+    let strain = scenario(&["dim=2"]);
+    let stress = scenario(&["dim=2", "physics.plane=\"stress\""]);
+    let (g, k) = moduli(&strain.build::<2>(&human_design()).unwrap().materials()[0]);
+    let (g2, k2) = moduli(&stress.build::<2>(&human_design()).unwrap().materials()[0]);
+    assert_eq!(g, g2);
+    // The plane-strain bending modulus 4G(λ + G)/(λ + 2G) with the softened λ is the 3D
+    // Young's modulus 9KG/(3K + G).
+    let lambda = k2 - 2.0 * g / 3.0;
+    let bending = 4.0 * g * (lambda + g) / (lambda + 2.0 * g);
+    let young = 9.0 * k * g / (3.0 * k + g);
+    assert!(
+        (bending / young - 1.0).abs() < 1e-12,
+        "{bending} against {young}"
+    );
+    assert!(k2 < k);
+    let (_, k3) = moduli(&stress.build::<3>(&human_design()).unwrap().materials()[0]);
+    assert_eq!(k3, k);
+    assert!(stress.to_toml().lines().any(|l| l == "plane = \"stress\""));
+    assert!(!strain.to_toml().lines().any(|l| l.starts_with("plane")));
+    let e = Scenario::load(None, None, &["physics.plane=\"planar\"".to_string()]).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("physics.plane") && msg.contains("\"stress\""),
+        "{msg}"
+    );
+}
