@@ -31,7 +31,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from walker_study import central_rise, read_trajectory, simulate_once, spearman  # noqa: E402
-from convergence import DESIGNS  # noqa: E402
+from convergence import DESIGNS, richardson  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "results", "flip")
@@ -45,7 +45,7 @@ TAU_DAMPING = 1 / 180
 TAUS = ["0", "7e-06", "7e-05", "0.0007", repr(TAU_DAMPING), "0.007", "inf"]
 DT_TAUS = ["0", "7e-05", repr(TAU_DAMPING), "inf"]
 FIELDS = ["design", "family", "dx_mm", "dt_s", "flip_time_s", "low_layers", "dim", "rows_per_cell",
-          "duration_s", "y_shift_cells", "strain_update", "particles", "steps",
+          "duration_s", "y_shift_cells", "strain_update", "plane", "particles", "steps",
           "distance_mm", "rise_um", "strides_mm", "wall_s", "command"]
 # The field program's cycle (10 Hz): the strides are the central segment's advance over each.
 CYCLE_S = 0.1
@@ -56,10 +56,13 @@ ORIGIN_MM = (3.0027, 3.8552, 1.7409)
 SHIFTS = (0.25, 0.5, 0.75)
 
 
-def command(design, dx, dt, tau, layers=2, dim=2, rows=6, duration=0.2, shift=0, strain="affine"):
+def command(design, dx, dt, tau, layers=2, dim=2, rows=6, duration=0.2, shift=0, strain="affine",
+            plane="strain"):
     extra = ["--set", f"boundary.low_layers={layers}"] if layers != 2 else []
     if strain != "affine":
         extra += ["--set", f'physics.strain_update="{strain}"']
+    if plane != "strain":
+        extra += ["--set", f'physics.plane="{plane}"']
     if shift:
         x, y, z = ORIGIN_MM
         extra += ["--set", f"robot.origin_mm=[{x}, {y + shift * dx:.6g}, {z}]"]
@@ -114,6 +117,38 @@ def points(designs):
         pts.append(("human", sg, dx, step(dx), "0", 2, 2, 6, 0.2, 0, sg))
         pts.append(("human", sg, dx, step(dx, 4), repr(TAU_DAMPING), 2, 2, 6, 0.2, 0, sg))
         pts.append(("human", sg, dx, step(), "0", 2, 2, 6, 0.5, 0, sg))
+    # Does the walker converge with it? The step at dx 0.1 mm (APIC, tau = 1/gamma), then the dx
+    # family over the four placements for APIC at the thesis's CFL number, APIC at the thesis's
+    # step at every dx, and tau = 1/gamma at a quarter of the CFL number; cheapest first.
+    tau = repr(TAU_DAMPING)
+    pts += [("human", "sg-dt", 0.1, step(k=k), "0", 2, 2, 6, 0.2, 0, sg) for k in (2, 4, 8)]
+    pts += [("human", "sg-dt", 0.1, step(k=k), tau, 2, 2, 6, 0.2, 0, sg) for k in (1, 2, 8)]
+    for dx in (0.1, 0.07, 0.05):
+        for dt, t in ((step(dx), "0"), (step(), "0"), (step(dx, 4), tau)):
+            pts += [("human", "sg-placement", dx, dt, t, 2, 2, 6, 0.2, shift, sg)
+                    for shift in (0,) + SHIFTS]
+    # The fixed step's dx family one refinement further (CFL 0.36 at dx 0.035 mm).
+    pts += [("human", "sg-fine", 0.035, step(), "0", 2, 2, 6, 0.2, shift, sg)
+            for shift in (0,) + SHIFTS]
+    # Does a finer grid reorder the designs? The eight at dx 0.05 mm (thesis CFL number, 22 rows).
+    pts += [(d, "sg-fine", 0.05, step(0.05), "0", 2, 2, 6, 0.2, 0, sg) for d, _ in DESIGNS]
+    # A candidate `accurate` with the shape gradient (APIC, the thesis's step, [2, 2, 8]): the
+    # human design's rows and step, the eight designs' ranking against 22 rows and against
+    # dx 0.07 mm, their gait over 1.2 s, and 2D against 3D (3D last: minutes a point).
+    names = [d for d, _ in DESIGNS]
+    acc = "sg-accurate"
+    pts += [("human", acc, 0.1, step(), "0", 2, 2, rows, 0.2, 0, sg) for rows in (8, 12, 16)]
+    pts += [("human", acc, 0.1, step(k=k), "0", 2, 2, 8, 0.2, 0, sg) for k in (0.5, 2)]
+    pts += [(d, acc, 0.1, step(), "0", 2, 2, 8, 0.2, 0, sg) for d in names]
+    pts += [(d, acc, 0.1, step(), "0", 2, 2, 12, 0.2, 0, sg) for d in names]
+    pts += [(d, acc, 0.07, step(0.07), "0", 2, 2, 8, 0.2, 0, sg) for d in names]
+    pts += [(d, acc, 0.1, step(), "0", 2, 2, 8, 1.2, 0, sg) for d in names]
+    first = ["human", "ga-thesis-seed1", "cmaes-levels-seed1", "cmaes-restart-thesis-seed2"]
+    pts += [(d, acc, 0.1, step(), "0", 2, 3, 8, 0.2, 0, sg)
+            for d in first + [d for d in names if d not in first]]
+    # The 2D model in plane stress (`physics.plane = "stress"`): a narrow strip's bending
+    # stiffness, against plane strain's infinitely wide one, to set beside 3D.
+    pts += [(d, "plane-stress", 0.1, step(), "0", 2, 2, 8, 0.2, 0, sg, "stress") for d in names]
     if designs:
         for d, _ in DESIGNS[1:]:
             for t in ("0", "7e-05", repr(TAU_DAMPING)):
@@ -131,22 +166,22 @@ def points(designs):
     return pts
 
 
-DEFAULT_EXTRAS = (2, 2, 6, 0.2, 0, "affine")
+DEFAULT_EXTRAS = (2, 2, 6, 0.2, 0, "affine", "strain")
 
 
 def extras(p):
     """A point's (low_layers, dim, rows per cell across the thickness, duration in s, y shift in
-    cells, strain update), defaults (2, 2, 6, 0.2, 0, "affine")."""
-    return tuple(p[5:11]) + DEFAULT_EXTRAS[len(p[5:11]):]
+    cells, strain update, 2D plane condition), defaults (2, 2, 6, 0.2, 0, "affine", "strain")."""
+    return tuple(p[5:12]) + DEFAULT_EXTRAS[len(p[5:12]):]
 
 
 def key(p):
     d, _, dx, dt, tau = p[:5]
-    layers, dim, rows, duration, shift, strain = extras(p)
+    layers, dim, rows, duration, shift, strain, plane = extras(p)
     return (f"{d}_{dx}_{dt!r}_{tau}" + (f"_layers{layers}" if layers != 2 else "")
             + (f"_{dim}d" if dim != 2 else "") + (f"_rows{rows}" if rows != 6 else "")
             + (f"_{duration}s" if duration != 0.2 else "") + (f"_y{shift}" if shift else "")
-            + ("_sg" if strain != "affine" else ""))
+            + ("_sg" if strain != "affine" else "") + (f"_plane-{plane}" if plane != "strain" else ""))
 
 
 def ident(p):
@@ -157,8 +192,8 @@ def ident(p):
 
 def simulate(p):
     d, family, dx, dt, tau = p[:5]
-    layers, dim, rows, duration, shift, strain = extras(p)
-    args = command(d, dx, dt, tau, layers, dim, rows, duration, shift, strain)
+    layers, dim, rows, duration, shift, strain, plane = extras(p)
+    args = command(d, dx, dt, tau, layers, dim, rows, duration, shift, strain, plane)
     out = os.path.join(SCRATCH, key(p))
     s = simulate_once([BIN] + args[1:] + ["-q"], out, nice=True)
     header, data = read_trajectory(os.path.join(out, "trajectory.csv"))
@@ -166,7 +201,8 @@ def simulate(p):
     strides = cycle_strides(header, data, duration)
     return dict(design=d, family=family, dx_mm=dx, dt_s=repr(dt), flip_time_s=tau,
                 low_layers=layers, dim=dim, rows_per_cell=rows, duration_s=duration,
-                y_shift_cells=shift, strain_update=strain, particles=s["particles"], steps=s["steps"],
+                y_shift_cells=shift, strain_update=strain, plane=plane, particles=s["particles"],
+                steps=s["steps"],
                 distance_mm=f'{s["distance_mm"]:.5f}', rise_um=f"{rise:.3f}",
                 strides_mm=";".join(f"{v:.5f}" for v in strides),
                 wall_s=f'{s["wall_s"]:.1f}', command=shlex.join(args))
@@ -187,7 +223,7 @@ def row_ident(r):
     return (r["design"], float(r["dx_mm"]), f'{float(r["dt_s"]):.6e}', r["flip_time_s"],
             int(r.get("low_layers") or 2), int(r.get("dim") or 2), int(r.get("rows_per_cell") or 6),
             float(r.get("duration_s") or 0.2), float(r.get("y_shift_cells") or 0),
-            r.get("strain_update") or "affine")
+            r.get("strain_update") or "affine", r.get("plane") or "strain")
 
 
 def load():
@@ -203,6 +239,8 @@ def run(args):
     # A simulation is one point however many families name it: run each once.
     seen, unique = set(done), []
     for p in points(args.designs):
+        if args.family and p[1] not in args.family:
+            continue
         k = ident(p)
         if k not in seen:
             seen.add(k)
@@ -273,6 +311,8 @@ def report(_args):
     placement(find, w)
     strides(find, w)
     shape_gradient(find, w)
+    sg_convergence(find, w)
+    sg_accurate(find, w)
     designs = [d for d, _ in DESIGNS]
     if any(r["family"] == "designs" for r in rows):
         w("\n## The eight designs at dx 0.1 mm, thesis step: distance (mm) / rise (um)\n")
@@ -359,6 +399,123 @@ def shape_gradient(find, w):
         for r in rows) + " |")
 
 
+def sg_convergence(find, w):
+    """With F from the shape gradient: the step at dx 0.1 mm, and the dx family's distance over
+    four placements with the Richardson extrapolation of their means."""
+    sg, tau = "shape-gradient", repr(TAU_DAMPING)
+    if not find("human", 0.1, step(k=2), "0", 2, 2, 6, 0.2, 0, sg):
+        return
+    table(w, "\n## F from the shape gradient, against the step (human design, dx 0.1 mm, [2, 2, 6], "
+          "0.2 s): distance (mm)\n", "| | CFL 0.126 (7e-7 s) | 0.063 | 0.0315 | 0.0158 |")
+    for t, label in (("0", "APIC"), (tau, "tau = 1/gamma")):
+        w(distances_row(label, [find("human", 0.1, step(k=k), t, 2, 2, 6, 0.2, 0, sg)
+                                for k in (1, 2, 4, 8)]))
+    table(w, "\n## F from the shape gradient, against dx over four placements (human design, [2, 2, 6], "
+          "0.2 s): distance (mm) per placement (0, 1/4, 1/2, 3/4 of a cell along y); mean, spread "
+          "(max - min) in % of the mean\n",
+          "| | dx (mm) | 0 | 1/4 | 1/2 | 3/4 | mean | spread |")
+    variants = (("APIC, thesis CFL number", "0", lambda dx: step(dx), (0.1, 0.07, 0.05)),
+                ("APIC, 7e-7 s at every dx", "0", lambda dx: step(), (0.1, 0.07, 0.05, 0.035)),
+                ("tau = 1/gamma, a quarter of the CFL number", tau, lambda dx: step(dx, 4),
+                 (0.1, 0.07, 0.05)))
+    fits = []
+    for label, t, f, dxs in variants:
+        means = []
+        for dx in dxs:
+            got = [find("human", dx, f(dx), t, 2, 2, 6, 0.2, sh, sg) for sh in (0,) + SHIFTS]
+            d = [float(r["distance_mm"]) for r in got if r]
+            cells = " | ".join(f'{float(r["distance_mm"]):.4f}' if r else "–" for r in got)
+            if len(d) == len(got):
+                m = sum(d) / len(d)
+                means.append(m)
+                tail = f"{m:.4f} | {100 * (max(d) - min(d)) / m:.1f}%"
+            else:
+                tail = "– | –"
+            w(f"| {label} | {dx} | {cells} | {tail} |")
+        # Richardson over the three finest dx with all four placements.
+        if len(means) >= 3:
+            hs = dxs[len(means) - 3:len(means)]
+            fit = richardson(hs, means[-3:])
+            fits.append(f"- {label}: means {', '.join(f'{m:.4f}' for m in means)}; " + (
+                f"over dx {', '.join(map(str, hs))}: observed order {fit[1]:.2f}, extrapolated "
+                f"{fit[0]:.4f} mm (" + ", ".join(f"dx {h} {100 * (m / fit[0] - 1):+.1f}%"
+                                                 for h, m in zip(dxs, means)) + ")"
+                if fit else "no Richardson fit: the differences do not shrink"))
+    if fits:
+        w("\nRichardson in dx on the placement means:\n")
+        for line in fits:
+            w(line)
+
+
+def distances_row(label, found):
+    return f"| {label} | " + " | ".join(
+        f'{float(r["distance_mm"]):.4f}' if r else "–" for r in found) + " |"
+
+
+def sg_accurate(find, w):
+    """The candidate `accurate` with the shape gradient (APIC, thesis step, [2, 2, 8]): the human
+    design's rows and step, and the eight designs against 22 rows, dx 0.07 mm, 1.2 s and 3D."""
+    sg = "shape-gradient"
+    if not find("human", 0.1, step(), "0", 2, 2, 8, 0.2, 0, sg):
+        return
+    table(w, "\n## F from the shape gradient at the thesis's step (human design, dx 0.1 mm, 0.2 s): "
+          "distance (mm) against the rows and the step\n",
+          "| | [2, 2, 6] | [2, 2, 8] | [2, 2, 12] | [2, 2, 16] | [2, 2, 8] at CFL 0.25 | [2, 2, 8] at CFL 0.063 |")
+    w(distances_row("APIC", [find("human", 0.1, step(), "0", 2, 2, r, 0.2, 0, sg) for r in (6, 8, 12, 16)]
+                    + [find("human", 0.1, step(k=k), "0", 2, 2, 8, 0.2, 0, sg) for k in (0.5, 2)]))
+    cols = (("[2, 2, 8]", 0.1, 2, 8, 0.2), ("[2, 2, 12]", 0.1, 2, 12, 0.2),
+            ("dx 0.07, [2, 2, 8]", 0.07, 2, 8, 0.2), ("dx 0.05, [2, 2, 6]", 0.05, 2, 6, 0.2),
+            ("1.2 s, [2, 2, 8]", 0.1, 2, 8, 1.2),
+            ("3D, [2, 2, 8]", 0.1, 3, 8, 0.2), ("2D plane stress, [2, 2, 8]", 0.1, 2, 8, 0.2, "stress"))
+    designs = [d for d, _ in DESIGNS]
+    got = {(d, c[0]): find(d, c[1], step(c[1]), "0", 2, c[2], c[3], c[4], 0, sg, *c[5:])
+           for d in designs for c in cols}
+    table(w, "\n## F from the shape gradient, APIC, thesis CFL number: the eight designs, distance (mm) / "
+          "rise (um), * above 6.6 um\n", "| design | " + " | ".join(c[0] for c in cols) + " |")
+    cell = lambda r: (f'{float(r["distance_mm"]):.3f} / {float(r["rise_um"]):.1f}'
+                      f'{" *" if float(r["rise_um"]) > 6.6 else ""}') if r else "–"
+    for d in designs:
+        w(f"| {d} | " + " | ".join(cell(got[(d, c[0])]) for c in cols) + " |")
+    base = cols[0][0]
+    w("")
+    for c in cols[1:]:
+        both = [d for d in designs if got[(d, base)] and got[(d, c[0])]]
+        if len(both) < 3:
+            continue
+        a = [float(got[(d, base)]["distance_mm"]) for d in both]
+        b = [float(got[(d, c[0])]["distance_mm"]) for d in both]
+        agree = sum((float(got[(d, base)]["rise_um"]) > 6.6) == (float(got[(d, c[0])]["rise_um"]) > 6.6)
+                    for d in both)
+        line = f"- {base} against {c[0]}: Spearman {spearman(a, b):.3f} over {len(both)}"
+        if c[4] == 0.2:
+            change = [100 * (y / x - 1) for x, y in zip(a, b)]
+            line += f", distances {min(change):+.1f}% to {max(change):+.1f}%"
+        w(line + f", height verdicts agree on {agree} of {len(both)}")
+    # Against the affine update at the same lattice (the convergence study's APIC points).
+    affine = convergence_points("0.2")
+    for dim, col in ((2, base), (3, "3D, [2, 2, 8]")):
+        both = [d for d in designs if (d, dim) in affine and got[(d, col)]]
+        if len(both) >= 3:
+            a = [float(affine[(d, dim)]["distance_mm"]) for d in both]
+            b = [float(got[(d, col)]["distance_mm"]) for d in both]
+            change = [100 * (y / x - 1) for x, y in zip(a, b)]
+            w(f"- {col} against the affine update's (results/convergence/friction-mu1): Spearman "
+              f"{spearman(a, b):.3f} over {len(both)}, distances {min(change):+.1f}% to {max(change):+.1f}%")
+    # 2D (plane strain, plane stress) against 3D, all with the shape gradient.
+    three = "3D, [2, 2, 8]"
+    for two in (base, "2D plane stress, [2, 2, 8]"):
+        both = [d for d in designs if got[(d, two)] and got[(d, three)]]
+        ok = [d for d in both if all(float(got[(d, c)]["rise_um"]) <= 6.6 for c in (two, three))]
+        if len(ok) < 3:
+            continue
+        a = [float(got[(d, two)]["distance_mm"]) for d in ok]
+        b = [float(got[(d, three)]["distance_mm"]) for d in ok]
+        gap = [100 * (y / x - 1) for x, y in zip(a, b)]
+        w(f"- {two} against {three} over the {len(ok)} within the height rule in both: Spearman "
+          f"{spearman(a, b):.3f}, 3D {min(gap):+.1f}% to {max(gap):+.1f}% of 2D "
+          f"(mean |difference| {sum(map(abs, gap)) / len(gap):.1f}%)")
+
+
 CONVERGENCE_POINTS = os.path.join(ROOT, "results", "convergence", "friction-mu1", "points.csv")
 
 
@@ -427,6 +584,7 @@ def main():
     r = sub.add_parser("run")
     r.add_argument("--jobs", type=int, default=2)
     r.add_argument("--designs", action="store_true", help="also the eight designs at dx 0.1 mm")
+    r.add_argument("--family", action="append", help="run only this family's points (repeatable)")
     sub.add_parser("report")
     args = ap.parse_args()
     {"run": run, "report": report}[args.cmd](args)
