@@ -578,6 +578,63 @@ def past_the_window(find, w):
         w(f"| {d} | {cell(a)} | {cell(f)} |")
 
 
+def figure(_args):
+    """docs/img/shape-gradient.png: (a) the human design's distance against dx with F from the
+    shape gradient, every placement and their mean; (b) the eight designs' 2D against 3D
+    distance at `accurate`'s lattice, with the shape gradient and with the affine update."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    by_ident = {row_ident(r): r for r in load()}
+    find = lambda *p: by_ident.get(ident((p[0], None) + p[1:]))
+    sg = "shape-gradient"
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for label, t, f, dxs, colour in (
+            ("APIC, 7e-7 s at every dx", "0", lambda dx: step(), (0.1, 0.07, 0.05, 0.035), "C0"),
+            ("APIC, thesis CFL number", "0", lambda dx: step(dx), (0.1, 0.07, 0.05), "C1"),
+            ("tau = 1/gamma, a quarter of it", repr(TAU_DAMPING), lambda dx: step(dx, 4),
+             (0.1, 0.07, 0.05), "C2")):
+        means = []
+        for dx in dxs:
+            d = [float(r["distance_mm"]) for r in
+                 (find("human", dx, f(dx), t, 2, 2, 6, 0.2, sh, sg) for sh in (0,) + SHIFTS) if r]
+            a.plot([dx] * len(d), d, ".", color=colour, alpha=0.5)
+            if len(d) == 1 + len(SHIFTS):
+                means.append((dx, sum(d) / len(d)))
+        if means:
+            a.plot(*zip(*means), "o-", color=colour, label=f"{label} (mean of 4 placements)")
+    a.set_xscale("log")
+    a.minorticks_off()
+    a.set_xticks([0.035, 0.05, 0.07, 0.1], ["0.035", "0.05", "0.07", "0.1"])
+    a.set_xlabel("dx (mm)")
+    a.set_ylabel("human design's distance at 0.2 s (mm)")
+    a.set_title("(a) F from the shape gradient, [2, 2, 6]: dx does not converge")
+    a.legend(fontsize=7)
+    affine = convergence_points("0.2")
+    designs = [d for d, _ in DESIGNS]
+    for label, pick, mk in (
+            ("shape gradient", lambda d, dim: find(d, 0.1, step(), "0", 2, dim, 8, 0.2, 0, sg), "o"),
+            ("affine (before)", lambda d, dim: affine.get((d, dim)), "x")):
+        pts = [(pick(d, 2), pick(d, 3)) for d in designs]
+        pts = [(float(p["distance_mm"]), float(q["distance_mm"]), float(p["rise_um"]) > 6.6 or
+                float(q["rise_um"]) > 6.6) for p, q in pts if p and q]
+        if pts:
+            b.plot([x for x, _, bad in pts if not bad], [y for _, y, bad in pts if not bad], mk,
+                   label=f"{label}, within the height rule")
+            b.plot([x for x, _, bad in pts if bad], [y for _, y, bad in pts if bad], mk, mfc="none",
+                   color="grey", label=f"{label}, above it")
+    lo, hi = b.get_xlim()
+    b.plot([lo, hi], [lo, hi], ":", color="k", lw=0.8)
+    b.set_xlabel("2D distance at 0.2 s (mm)")
+    b.set_ylabel("3D distance (half strip) at 0.2 s (mm)")
+    b.set_title("(b) eight designs at accurate's lattice, 2D against 3D")
+    b.legend(fontsize=7)
+    fig.tight_layout()
+    out = os.path.join(ROOT, "docs", "img", "shape-gradient.png")
+    fig.savefig(out, dpi=110)
+    print(out)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -586,8 +643,9 @@ def main():
     r.add_argument("--designs", action="store_true", help="also the eight designs at dx 0.1 mm")
     r.add_argument("--family", action="append", help="run only this family's points (repeatable)")
     sub.add_parser("report")
+    sub.add_parser("figure", help="docs/img/shape-gradient.png (needs matplotlib)")
     args = ap.parse_args()
-    {"run": run, "report": report}[args.cmd](args)
+    {"run": run, "report": report, "figure": figure}[args.cmd](args)
 
 
 if __name__ == "__main__":
