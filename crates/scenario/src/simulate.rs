@@ -903,6 +903,14 @@ fn make_frame<const D: usize>(
     frame
 }
 
+/// The bulk modulus that makes the plane-strain model respond as plane stress at small strain
+/// (`physics.plane = "stress"`): plane stress is plane strain with λ' = 2λG/(λ + 2G), the shear
+/// modulus G unchanged, so K' = λ' + 2G/3 with λ = K − 2G/3.
+fn plane_stress_bulk_modulus(shear: f64, bulk: f64) -> f64 {
+    let lambda = bulk - 2.0 * shear / 3.0;
+    2.0 * lambda * shear / (lambda + 2.0 * shear) + 2.0 * shear / 3.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -926,12 +934,4 @@ mod tests {
             .unwrap();
         assert_eq!(c.0, vec![0, 7, 11, 14, 21, 22, 28]);
     }
-}
-
-/// The bulk modulus that makes the plane-strain model respond as plane stress at small strain
-/// (`physics.plane = "stress"`): plane stress is plane strain with λ' = 2λG/(λ + 2G), the shear
-/// modulus G unchanged, so K' = λ' + 2G/3 with λ = K − 2G/3.
-pub fn plane_stress_bulk_modulus(shear: f64, bulk: f64) -> f64 {
-    let lambda = bulk - 2.0 * shear / 3.0;
-    2.0 * lambda * shear / (lambda + 2.0 * shear) + 2.0 * shear / 3.0
 }
