@@ -206,6 +206,13 @@ mod node4 {
                 // SAFETY: the cfg above guarantees SSE.
                 Self(unsafe { _mm_shuffle_ps::<K>(self.0, self.0) })
             }
+            /// Lanes 0 and 1 of `self`, twice: (a, b, a, b).
+            #[inline(always)]
+            pub fn low_pair_twice(self) -> Self {
+                use core::arch::x86_64::_mm_movelh_ps;
+                // SAFETY: the cfg above guarantees SSE.
+                Self(unsafe { _mm_movelh_ps(self.0, self.0) })
+            }
             /// `i`, unchanged, but only once `self` is computed: an empty `asm!` that LLVM must
             /// treat as a function of both (see `velocity_and_gradient`).
             #[inline(always)]
@@ -285,6 +292,11 @@ mod node4 {
                     m |= (self.0[l].is_finite() as i32) << l;
                 }
                 m
+            }
+            /// Lanes 0 and 1 of `self`, twice: (a, b, a, b).
+            #[inline(always)]
+            pub fn low_pair_twice(self) -> Self {
+                Self([self.0[0], self.0[1], self.0[0], self.0[1]])
             }
             /// `i` (the ordering hint of the SSE form has no portable equivalent).
             #[inline(always)]
@@ -1709,9 +1721,8 @@ fn velocity_and_gradient<const D: usize, const FLIP: bool>(
 /// In 3D factored by axes on the node vectors, column c = Σ_i u_i Σ_j u_j Σ_k u_k·v_ijk with u the
 /// derivative on axis c and the weights on the others: a stencil row's two sums over k (weights
 /// and derivatives of the third axis) serve all three columns, so a node costs two products and
-/// two sums instead of a gradient of its own per column. In 2D LLVM makes one packed product and
-/// sum of the four entries per node out of the scalar form, fewer instructions than node vectors
-/// (measured), so 2D keeps it.
+/// two sums instead of a gradient of its own per column. In 2D the four entries fit one vector, and
+/// every entry keeps the order of operations of the scalar sum.
 #[inline(always)]
 fn shape_gradient<const D: usize>(
     block: &[Node],
@@ -1726,19 +1737,24 @@ fn shape_gradient<const D: usize>(
     });
     let w = &wts.w;
     if D == 2 {
-        let mut g = Matrix::<D>::zeros();
+        // The four entries in one vector, column by column: (v_0, v_1, v_0, v_1) times
+        // (∂w/∂x_0, ∂w/∂x_0, ∂w/∂x_1, ∂w/∂x_1), each derivative the product of a first-axis and a
+        // second-axis factor (∂w_i·w_j, w_i·∂w_j) as in the scalar sum it replaced: the same bits.
+        let first: [V4; 3] =
+            std::array::from_fn(|i| V4::load(&[dw[0][i], dw[0][i], w[0][i], w[0][i]]));
+        let second: [V4; 3] =
+            std::array::from_fn(|j| V4::load(&[w[1][j], w[1][j], dw[1][j], dw[1][j]]));
+        let mut g = V4::zero();
         for i in 0..3 {
             for j in 0..3 {
-                let v = &block[i * s0 + j];
-                let grad = [dw[0][i] * w[1][j], w[0][i] * dw[1][j]];
-                for r in 0..D {
-                    for c in 0..D {
-                        g[(r, c)] += v[r] * grad[c];
-                    }
-                }
+                debug_assert!(i * s0 + j < block.len());
+                // SAFETY: i·s0 + j ≤ 2·s0 + 2 < span = block.len() (2D: s1 = 1, one node per k).
+                let v = V4::load(unsafe { block.get_unchecked(i * s0 + j) });
+                g = g.add(v.low_pair_twice().mul(first[i].mul(second[j])));
             }
         }
-        return g;
+        let g = g.to_array();
+        return Matrix::<D>::from_fn(|r, c| g[r + 2 * c]);
     }
     let wk: [V4; 3] = std::array::from_fn(|k| V4::splat(w[2][k]));
     let dwk: [V4; 3] = std::array::from_fn(|k| V4::splat(dw[2][k]));

@@ -372,6 +372,22 @@ fn f_from_the_shape_gradient_gives_the_serial_bits_on_every_thread_count_and_ins
             serial.particles()
         ));
     }
+    // 2D has a form of its own (one vector for the four entries).
+    let run_2d = |simd: Simd| {
+        let (mut params, mats, ps) = small_strip_2d(3);
+        params.f_from_shape_gradient = true;
+        let mut sim = Simulation::new(params, mats, ps).unwrap();
+        sim.set_simd(simd).unwrap();
+        for _ in 0..1500 {
+            let t = sim.time();
+            sim.step(&walker_field_2d(t + 0.05)).unwrap();
+        }
+        sim.particles().clone()
+    };
+    assert!(bit_identical(
+        &run_2d(Simd::detect()),
+        &run_2d(Simd::Baseline)
+    ));
     // It changes the strain: the affine update's state differs.
     assert!(!bit_identical(&with_threads(1, 200), serial.particles()));
     // The frozen baseline kernel predates it and says so.
