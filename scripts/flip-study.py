@@ -40,6 +40,8 @@ BIN = os.environ.get("MAGEVO_BIN", os.path.join(ROOT, "target", "release", "mage
 SCRATCH = os.path.join(ROOT, "target", "flip-scratch")
 
 THESIS_DT = 7e-7  # s, at dx = 0.1 mm: CFL 0.126
+# The step `time.cfl = C` gives the walker at dx = 0.1 mm (`magevo simulate` reports it as dt_s).
+CFL_DT = {0.25: 1.3909276282302997e-06, 0.4: 2.22548420516848e-06}
 # tau = 1/gamma: the unresolved velocity damped at the model's own grid damping rate (180 /s).
 TAU_DAMPING = 1 / 180
 TAUS = ["0", "7e-06", "7e-05", "0.0007", repr(TAU_DAMPING), "0.007", "inf"]
@@ -146,6 +148,15 @@ def points(designs):
     first = ["human", "ga-thesis-seed1", "cmaes-levels-seed1", "cmaes-restart-thesis-seed2"]
     pts += [(d, acc, 0.1, step(), "0", 2, 3, 8, 0.2, 0, sg)
             for d in first + [d for d in names if d not in first]]
+    # A larger step for `accurate`: the step that `time.cfl = 0.25` (and 0.4) gives at dx 0.1 mm,
+    # as `magevo simulate` reports it (so that these points are the preset's runs, bit for bit):
+    # the human design's distance, the eight designs' ranking at 0.2 and 1.2 s, and 3D.
+    cfl = "sg-cfl"
+    pts += [("human", cfl, 0.1, CFL_DT[c], "0", 2, 2, 8, 0.2, 0, sg) for c in (0.25, 0.4)]
+    pts += [(d, cfl, 0.1, CFL_DT[0.25], "0", 2, 2, 8, 0.2, 0, sg) for d in names]
+    pts += [(d, cfl, 0.1, CFL_DT[0.25], "0", 2, 3, 8, 0.2, 0, sg) for d in first]
+    pts += [(d, cfl, 0.1, CFL_DT[0.25], "0", 2, 2, 8, 1.2, 0, sg) for d in names]
+    pts += [(d, cfl, 0.1, CFL_DT[0.25], "0", 2, 3, 8, 0.2, 0, sg) for d in names if d not in first]
     # The 2D model in plane stress (`physics.plane = "stress"`): a narrow strip's bending
     # stiffness, against plane strain's infinitely wide one, to set beside 3D.
     pts += [(d, "plane-stress", 0.1, step(), "0", 2, 2, 8, 0.2, 0, sg, "stress") for d in names]
@@ -313,6 +324,7 @@ def report(_args):
     shape_gradient(find, w)
     sg_convergence(find, w)
     sg_accurate(find, w)
+    sg_cfl(find, w)
     designs = [d for d, _ in DESIGNS]
     if any(r["family"] == "designs" for r in rows):
         w("\n## The eight designs at dx 0.1 mm, thesis step: distance (mm) / rise (um)\n")
@@ -514,6 +526,44 @@ def sg_accurate(find, w):
         w(f"- {two} against {three} over the {len(ok)} within the height rule in both: Spearman "
           f"{spearman(a, b):.3f}, 3D {min(gap):+.1f}% to {max(gap):+.1f}% of 2D "
           f"(mean |difference| {sum(map(abs, gap)) / len(gap):.1f}%)")
+
+
+def sg_cfl(find, w):
+    """The shape gradient at [2, 2, 8] with the step of CFL 0.25 against the thesis's step: the
+    eight designs at 0.2 s, 1.2 s and in 3D."""
+    sg = "shape-gradient"
+    if not find("human", 0.1, CFL_DT[0.25], "0", 2, 2, 8, 0.2, 0, sg):
+        return
+    table(w, "\n## F from the shape gradient, [2, 2, 8], the step of CFL 0.25 against the thesis's "
+          "(CFL 0.126): distance (mm) / rise (um), * above 6.6 um\n",
+          "| design | 2D, 0.126 | 2D, 0.25 | 2D 1.2 s, 0.126 | 2D 1.2 s, 0.25 | 3D, 0.126 | 3D, 0.25 |")
+    cols = [(dim, dur, dt) for dim, dur in ((2, 0.2), (2, 1.2), (3, 0.2)) for dt in (step(), CFL_DT[0.25])]
+    designs = [d for d, _ in DESIGNS]
+    got = {(d, c): find(d, 0.1, c[2], "0", 2, c[0], 8, c[1], 0, sg) for d in designs for c in cols}
+    cell = lambda r: (f'{float(r["distance_mm"]):.3f} / {float(r["rise_um"]):.1f}'
+                      f'{" *" if float(r["rise_um"]) > 6.6 else ""}') if r else "–"
+    for d in designs:
+        w(f"| {d} | " + " | ".join(cell(got[(d, c)]) for c in cols) + " |")
+    w("")
+    for k in range(0, len(cols), 2):
+        a_col, b_col = cols[k], cols[k + 1]
+        both = [d for d in designs if got[(d, a_col)] and got[(d, b_col)]]
+        if len(both) < 3:
+            continue
+        a = [float(got[(d, a_col)]["distance_mm"]) for d in both]
+        b = [float(got[(d, b_col)]["distance_mm"]) for d in both]
+        change = [100 * (y / x - 1) for x, y in zip(a, b)]
+        agree = sum((float(got[(d, a_col)]["rise_um"]) > 6.6) == (float(got[(d, b_col)]["rise_um"]) > 6.6)
+                    for d in both)
+        w(f"- {a_col[0]}D, {a_col[1]} s, CFL 0.25 against the thesis's step: Spearman {spearman(a, b):.3f} "
+          f"over {len(both)}, distances {min(change):+.1f}% to {max(change):+.1f}%, height verdicts "
+          f"agree on {agree} of {len(both)}")
+    two, three = cols[1], cols[5]
+    ok = [d for d in designs if got[(d, two)] and got[(d, three)]
+          and all(float(got[(d, c)]["rise_um"]) <= 6.6 for c in (two, three))]
+    if len(ok) >= 3:
+        w(f"- at CFL 0.25, 2D against 3D over the {len(ok)} within the height rule in both: Spearman "
+          f"{spearman([float(got[(d, two)]['distance_mm']) for d in ok], [float(got[(d, three)]['distance_mm']) for d in ok]):.3f}")
 
 
 CONVERGENCE_POINTS = os.path.join(ROOT, "results", "convergence", "friction-mu1", "points.csv")
