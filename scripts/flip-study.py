@@ -51,6 +51,8 @@ FIELDS = ["design", "family", "dx_mm", "dt_s", "flip_time_s", "low_layers", "dim
           "distance_mm", "rise_um", "strides_mm", "wall_s", "command"]
 # The field program's cycle (10 Hz): the strides are the central segment's advance over each.
 CYCLE_S = 0.1
+# The `thesis` height rule: the central segment's rise above its start, um.
+MAX_RISE_UM = 6.6
 
 
 # The robot's default lower corner (mm), which the placement family moves along y.
@@ -464,6 +466,14 @@ def distances_row(label, found):
         f'{float(r["distance_mm"]):.4f}' if r else "–" for r in found) + " |"
 
 
+def rule_cell(r):
+    """A point's "distance / rise" cell, * where the rise is above the height rule's 6.6 um."""
+    if not r:
+        return "–"
+    rise = float(r["rise_um"])
+    return f'{float(r["distance_mm"]):.3f} / {rise:.1f}{" *" if rise > MAX_RISE_UM else ""}'
+
+
 def sg_accurate(find, w):
     """The candidate `accurate` with the shape gradient (APIC, thesis step, [2, 2, 8]): the human
     design's rows and step, and the eight designs against 22 rows, dx 0.07 mm, 1.2 s and 3D."""
@@ -484,10 +494,8 @@ def sg_accurate(find, w):
            for d in designs for c in cols}
     table(w, "\n## F from the shape gradient, APIC, thesis CFL number: the eight designs, distance (mm) / "
           "rise (um), * above 6.6 um\n", "| design | " + " | ".join(c[0] for c in cols) + " |")
-    cell = lambda r: (f'{float(r["distance_mm"]):.3f} / {float(r["rise_um"]):.1f}'
-                      f'{" *" if float(r["rise_um"]) > 6.6 else ""}') if r else "–"
     for d in designs:
-        w(f"| {d} | " + " | ".join(cell(got[(d, c[0])]) for c in cols) + " |")
+        w(f"| {d} | " + " | ".join(rule_cell(got[(d, c[0])]) for c in cols) + " |")
     base = cols[0][0]
     w("")
     for c in cols[1:]:
@@ -540,10 +548,8 @@ def sg_cfl(find, w):
     cols = [(dim, dur, dt) for dim, dur in ((2, 0.2), (2, 1.2), (3, 0.2)) for dt in (step(), CFL_DT[0.25])]
     designs = [d for d, _ in DESIGNS]
     got = {(d, c): find(d, 0.1, c[2], "0", 2, c[0], 8, c[1], 0, sg) for d in designs for c in cols}
-    cell = lambda r: (f'{float(r["distance_mm"]):.3f} / {float(r["rise_um"]):.1f}'
-                      f'{" *" if float(r["rise_um"]) > 6.6 else ""}') if r else "–"
     for d in designs:
-        w(f"| {d} | " + " | ".join(cell(got[(d, c)]) for c in cols) + " |")
+        w(f"| {d} | " + " | ".join(rule_cell(got[(d, c)]) for c in cols) + " |")
     w("")
     for k in range(0, len(cols), 2):
         a_col, b_col = cols[k], cols[k + 1]
