@@ -12,15 +12,22 @@ fn scenario(sets: &[&str]) -> Scenario {
 
 /// The human design's 2D distance over the first stride (0.1 s, thesis sampling), mm.
 fn stride(floor: &str, cfl: f64) -> f64 {
+    stride_with(floor, cfl, &[])
+}
+
+/// [`stride`] with more keys set.
+fn stride_with(floor: &str, cfl: f64, extra: &[&str]) -> f64 {
     let floor = format!("boundary.floor={floor}");
     let cfl = format!("time.cfl={cfl}");
-    let s = scenario(&[
+    let mut sets = vec![
         "dim=2",
         "duration_s=0.1",
         "fitness.height_rule={ rule = \"none\" }",
         &floor,
         &cfl,
-    ]);
+    ];
+    sets.extend_from_slice(extra);
+    let s = scenario(&sets);
     let o = s
         .simulate(&human_design(), RunLimits::default(), &mut NoObserver)
         .unwrap();
@@ -121,6 +128,51 @@ fn the_final_step_is_checked_on_request() {
     );
     assert_eq!(checked.steps, unchecked.steps);
     assert!(checked.fitness_mm < 0.0);
+}
+
+/// Regression test of what the shape gradient does to the walker's step dependence on the
+/// friction floor: a quarter of the thesis's step moves the first stride by 4.6% with the affine
+/// update (1.1749 → 1.1227 mm) and by 0.3% with the shape gradient (1.0692 → 1.0662 mm), measured;
+/// the drift of F accumulates per step. Four runs of 288 particles, two at a time (~15 s of CPU).
+#[test]
+fn the_shape_gradient_removes_most_of_the_walkers_step_dependence() {
+    let friction = "{ rule = \"friction\", mu = 1.0 }";
+    let shape = ["physics.strain_update=\"shape-gradient\""];
+    let runs: [(f64, &[&str]); 4] = [
+        (0.126, &[]),
+        (0.0315, &[]),
+        (0.126, &shape),
+        (0.0315, &shape),
+    ];
+    let d: Vec<f64> = std::thread::scope(|s| {
+        let handles: Vec<_> = runs
+            .chunks(2)
+            .map(|pair| {
+                s.spawn(move || {
+                    pair.iter()
+                        .map(|&(c, extra)| stride_with(friction, c, extra))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    let change = |a: f64, b: f64| (a - b).abs() / b.abs();
+    let (affine, gradient) = (change(d[0], d[1]), change(d[2], d[3]));
+    println!(
+        "affine {:.5} / {:.5} mm ({:.2}%), shape gradient {:.5} / {:.5} mm ({:.2}%)",
+        d[0],
+        d[1],
+        100.0 * affine,
+        d[2],
+        d[3],
+        100.0 * gradient
+    );
+    assert!(gradient < 0.015, "shape gradient moved {gradient}");
+    assert!(affine > 0.03, "affine moved only {affine}");
 }
 
 /// `physics.strain_update` reaches the engine, stays out of resolved files at its default (so the
