@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Tests scripts/walker_study.py, which the study scripts share: the Spearman correlation (ties
 at their mean rank), the central segment's rise (after landing; the whole record of a run stopped
-before it), and simulate_once (runs a command once per folder, names it when it fails)."""
+before it), and simulate_once (runs a command once per folder, again when it was cancelled, names
+it when it fails)."""
 
 import os
 import sys
@@ -37,6 +38,14 @@ with tempfile.TemporaryDirectory() as tmp:
     assert simulate_once(fake, out) == {"n": 1}
     # Finished: not run again (this command would fail).
     assert simulate_once([sys.executable, "-c", "raise SystemExit(3)"], out) == {"n": 1}
+    # A run cancelled by a signal (the study stopped) is no result: it runs again.
+    cancelled = os.path.join(tmp, "cancelled")
+    os.makedirs(cancelled)
+    with open(os.path.join(cancelled, "summary.json"), "w") as f:
+        f.write('{"termination_reason": "cancelled"}')
+    rerun = [sys.executable, "-c", "import sys, os, json; d = sys.argv[-1]; "
+             "json.dump({'termination_reason': 'completed'}, open(os.path.join(d, 'summary.json'), 'w'))"]
+    assert simulate_once(rerun, cancelled) == {"termination_reason": "completed"}
     try:
         simulate_once([sys.executable, "-c", "import sys; sys.exit('no such design')"], os.path.join(tmp, "bad"))
         raise AssertionError("a failed simulation must raise")

@@ -17,9 +17,15 @@ LANDED_S = 0.05
 def simulate_once(args, out, nice=False):
     """`args` (a `magevo simulate` command line without `--out`) into the folder `out`, unless
     an earlier call finished it: summary.json is written last, so its presence means the run
-    completed, and the study continues where it stopped. Returns the summary; raises
-    RuntimeError with the command and its error output when the simulation fails."""
+    ended, and the study continues where it stopped. A run that ended "cancelled" (the study was
+    stopped by a signal, which `magevo simulate` answers by writing what it had) is no result and
+    runs again. Returns the summary; raises RuntimeError with the command and its error output
+    when the simulation fails."""
     summary = os.path.join(out, "summary.json")
+    if os.path.exists(summary):
+        with open(summary) as f:
+            if json.load(f).get("termination_reason") == "cancelled":
+                os.remove(summary)
     if not os.path.exists(summary):
         cmd = (["nice", "-n", "10"] if nice else []) + list(args) + ["--out", str(out)]
         done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
