@@ -10,13 +10,9 @@ fn scenario(sets: &[&str]) -> Scenario {
     Scenario::load(None, None, &all).unwrap_or_else(|e| panic!("{sets:?}: {e}"))
 }
 
-/// The human design's 2D distance over the first stride (0.1 s, thesis sampling), mm.
-fn stride(floor: &str, cfl: f64) -> f64 {
-    stride_with(floor, cfl, &[])
-}
-
-/// [`stride`] with more keys set.
-fn stride_with(floor: &str, cfl: f64, extra: &[&str]) -> f64 {
+/// The human design's 2D distance over the first stride (0.1 s, thesis sampling), mm, on `floor`
+/// at CFL number `cfl`, with the keys `extra` set.
+fn stride(floor: &str, cfl: f64, extra: &[&str]) -> f64 {
     let floor = format!("boundary.floor={floor}");
     let cfl = format!("time.cfl={cfl}");
     let mut sets = vec![
@@ -35,30 +31,43 @@ fn stride_with(floor: &str, cfl: f64, extra: &[&str]) -> f64 {
     o.distance_mm
 }
 
-/// Regression test of the step dependence: halving the step from the thesis's CFL 0.126 moves the
-/// stick floor's first stride from 1.320 to 1.106 mm (19% of the latter, measured), the friction
-/// floor's from 1.175 to 1.182 mm (0.6%). Four runs of 288 particles, two at a time (~10 s of CPU).
-#[test]
-fn friction_floor_converges_in_the_step_where_stick_does_not() {
-    let runs = [
-        ("{ rule = \"friction\", mu = 1.0 }", 0.126),
-        ("{ rule = \"friction\", mu = 1.0 }", 0.063),
-        ("{ rule = \"stick\" }", 0.126),
-        ("{ rule = \"stick\" }", 0.063),
-    ];
-    let d: Vec<f64> = std::thread::scope(|s| {
+/// [`stride`] for each (floor, CFL number, extra keys) of `runs`, two runs at a time, in order.
+fn strides(runs: &[(&str, f64, &[&str])]) -> Vec<f64> {
+    std::thread::scope(|s| {
         let handles: Vec<_> = runs
             .chunks(2)
             .map(|pair| {
-                s.spawn(move || pair.iter().map(|&(f, c)| stride(f, c)).collect::<Vec<_>>())
+                s.spawn(move || {
+                    pair.iter()
+                        .map(|&(floor, cfl, extra)| stride(floor, cfl, extra))
+                        .collect::<Vec<_>>()
+                })
             })
             .collect();
         handles
             .into_iter()
             .flat_map(|h| h.join().unwrap())
             .collect()
-    });
-    let change = |a: f64, b: f64| (a - b).abs() / b.abs();
+    })
+}
+
+/// |a − b| relative to |b|.
+fn change(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// Regression test of the step dependence: halving the step from the thesis's CFL 0.126 moves the
+/// stick floor's first stride from 1.320 to 1.106 mm (19% of the latter, measured), the friction
+/// floor's from 1.175 to 1.182 mm (0.6%). Four runs of 288 particles, two at a time (~10 s of CPU).
+#[test]
+fn friction_floor_converges_in_the_step_where_stick_does_not() {
+    let (friction, stick) = ("{ rule = \"friction\", mu = 1.0 }", "{ rule = \"stick\" }");
+    let d = strides(&[
+        (friction, 0.126, &[]),
+        (friction, 0.063, &[]),
+        (stick, 0.126, &[]),
+        (stick, 0.063, &[]),
+    ]);
     let (friction, stick) = (change(d[0], d[1]), change(d[2], d[3]));
     println!(
         "friction {:.5} / {:.5} mm ({:.2}%), stick {:.5} / {:.5} mm ({:.2}%)",
@@ -137,30 +146,13 @@ fn the_final_step_is_checked_on_request() {
 #[test]
 fn the_shape_gradient_removes_most_of_the_walkers_step_dependence() {
     let friction = "{ rule = \"friction\", mu = 1.0 }";
-    let shape = ["physics.strain_update=\"shape-gradient\""];
-    let runs: [(f64, &[&str]); 4] = [
-        (0.126, &[]),
-        (0.0315, &[]),
-        (0.126, &shape),
-        (0.0315, &shape),
-    ];
-    let d: Vec<f64> = std::thread::scope(|s| {
-        let handles: Vec<_> = runs
-            .chunks(2)
-            .map(|pair| {
-                s.spawn(move || {
-                    pair.iter()
-                        .map(|&(c, extra)| stride_with(friction, c, extra))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap())
-            .collect()
-    });
-    let change = |a: f64, b: f64| (a - b).abs() / b.abs();
+    let shape: &[&str] = &["physics.strain_update=\"shape-gradient\""];
+    let d = strides(&[
+        (friction, 0.126, &[]),
+        (friction, 0.0315, &[]),
+        (friction, 0.126, shape),
+        (friction, 0.0315, shape),
+    ]);
     let (affine, gradient) = (change(d[0], d[1]), change(d[2], d[3]));
     println!(
         "affine {:.5} / {:.5} mm ({:.2}%), shape gradient {:.5} / {:.5} mm ({:.2}%)",
