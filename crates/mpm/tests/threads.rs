@@ -149,19 +149,25 @@ fn a_body_of_mixed_laws_gives_the_serial_bits_on_every_thread_count() {
 
 #[test]
 fn a_threaded_2d_run_matches_the_serial_one() {
-    let run_2d = |threads: usize| {
-        let (params, mats, ps) = small_strip_2d(3);
-        let mut sim = Simulation::new(params, mats, ps).unwrap();
-        sim.set_threads(threads).unwrap();
-        for _ in 0..1500 {
-            let t = sim.time();
-            sim.step(&walker_field_2d(t + 0.05)).unwrap();
-        }
-        sim.particles().clone()
-    };
-    let serial = run_2d(1);
-    assert!(bit_identical(&run_2d(2), &serial));
-    assert!(bit_identical(&run_2d(3), &serial));
+    let run = |threads| strip_2d_after(threads, Simd::detect(), false);
+    let serial = run(1);
+    assert!(bit_identical(&run(2), &serial));
+    assert!(bit_identical(&run(3), &serial));
+}
+
+/// The particles of the small 2D strip after 1 500 steps under the walker's field, on `threads`
+/// threads and instruction set `simd`, with F from the shape functions' gradient where `shape`.
+fn strip_2d_after(threads: usize, simd: Simd, shape: bool) -> ParticleSet<2> {
+    let (mut params, mats, ps) = small_strip_2d(3);
+    params.f_from_shape_gradient = shape;
+    let mut sim = Simulation::new(params, mats, ps).unwrap();
+    sim.set_simd(simd).unwrap();
+    sim.set_threads(threads).unwrap();
+    for _ in 0..1500 {
+        let t = sim.time();
+        sim.step(&walker_field_2d(t + 0.05)).unwrap();
+    }
+    sim.particles().clone()
 }
 
 #[test]
@@ -301,17 +307,10 @@ fn the_wide_instruction_set_gives_the_baseline_bits() {
     println!("simd: this CPU runs {detected:?}");
     assert!(bit_identical(&run_with(detected, 1), &baseline));
     assert!(bit_identical(&run_with(detected, 2), &baseline));
-    let run_2d = |simd: Simd| {
-        let (params, mats, ps) = small_strip_2d(3);
-        let mut sim = Simulation::new(params, mats, ps).unwrap();
-        sim.set_simd(simd).unwrap();
-        for _ in 0..1500 {
-            let t = sim.time();
-            sim.step(&walker_field_2d(t + 0.05)).unwrap();
-        }
-        sim.particles().clone()
-    };
-    assert!(bit_identical(&run_2d(detected), &run_2d(Simd::Baseline)));
+    assert!(bit_identical(
+        &strip_2d_after(1, detected, false),
+        &strip_2d_after(1, Simd::Baseline, false)
+    ));
 }
 
 #[test]
@@ -373,20 +372,9 @@ fn f_from_the_shape_gradient_gives_the_serial_bits_on_every_thread_count_and_ins
         ));
     }
     // 2D has a form of its own (one vector for the four entries).
-    let run_2d = |simd: Simd| {
-        let (mut params, mats, ps) = small_strip_2d(3);
-        params.f_from_shape_gradient = true;
-        let mut sim = Simulation::new(params, mats, ps).unwrap();
-        sim.set_simd(simd).unwrap();
-        for _ in 0..1500 {
-            let t = sim.time();
-            sim.step(&walker_field_2d(t + 0.05)).unwrap();
-        }
-        sim.particles().clone()
-    };
     assert!(bit_identical(
-        &run_2d(Simd::detect()),
-        &run_2d(Simd::Baseline)
+        &strip_2d_after(1, Simd::detect(), true),
+        &strip_2d_after(1, Simd::Baseline, true)
     ));
     // It changes the strain: the affine update's state differs.
     assert!(!bit_identical(&with_threads(1, 200), serial.particles()));
