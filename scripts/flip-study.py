@@ -286,10 +286,6 @@ def report(_args):
         """The row of a point given as in `points` (design, dx, dt, tau[, layers, dim, rows, duration])."""
         return by_ident.get(ident((design, None, dx, dt, tau) + rest))
 
-    def distances(label, found):
-        return f"| {label} | " + " | ".join(
-            f'{float(r["distance_mm"]):.4f}' if r else "–" for r in found) + " |"
-
     lines = []
     w = lines.append
     w("# The walker against the transfer's filter time (scripts/flip-study.py)\n")
@@ -306,20 +302,20 @@ def report(_args):
     table(w, "\n## Against the step (human design, dx 0.1 mm)\n",
               "| flip_time_s | CFL 0.126 (7e-7 s) | 0.063 | 0.0315 | 0.0158 |")
     for t in DT_TAUS:
-        w(distances(name.get(t, t), [find("human", 0.1, step(k=k), t) for k in (1, 2, 4, 8)]))
+        w(distances_row(name.get(t, t), [find("human", 0.1, step(k=k), t) for k in (1, 2, 4, 8)]))
     table(w, "\n## Against dx at the thesis's CFL number (human design)\n",
               "| flip_time_s | 0.1 mm | 0.07 | 0.05 | 0.035 |")
     for t in DT_TAUS:
-        w(distances(name.get(t, t), [find("human", dx, step(dx), t) for dx in (0.1, 0.07, 0.05, 0.035)]))
+        w(distances_row(name.get(t, t), [find("human", dx, step(dx), t) for dx in (0.1, 0.07, 0.05, 0.035)]))
     table(w, "\n## Against dx at a quarter of the thesis's CFL number (human design)\n",
               "| flip_time_s | 0.1 mm | 0.07 | 0.05 |")
     t = repr(TAU_DAMPING)
-    w(distances(name[t], [find("human", dx, step(dx, 4), t) for dx in (0.1, 0.07, 0.05)]))
+    w(distances_row(name[t], [find("human", dx, step(dx, 4), t) for dx in (0.1, 0.07, 0.05)]))
     table(w, "\n## The floor's contact band about 0.2 mm thick at every dx (human design)\n",
               "| | dx 0.1 mm, 2 layers | 0.07, 3 layers | 0.05, 4 layers |")
     for t, k, label in (("0", 1, "APIC, thesis CFL number"),
                         (repr(TAU_DAMPING), 4, "tau = 1/gamma, a quarter of it")):
-        w(distances(label, [find("human", dx, step(dx, k), t, layers)
+        w(distances_row(label, [find("human", dx, step(dx, k), t, layers)
                             for dx, layers in ((0.1, 2), (0.07, 3), (0.05, 4))]))
     placement(find, w)
     strides(find, w)
@@ -364,12 +360,19 @@ def placement(find, w):
           "| | dx (mm) | 0 | 1/4 | 1/2 | 3/4 | mean | spread |")
     for t, k, label in variants:
         for dx in (0.1, 0.07, 0.05):
-            got = [find("human", dx, step(dx, k), t, 2, 2, 6, 0.2, sh) for sh in (0,) + SHIFTS]
-            d = [float(r["distance_mm"]) for r in got if r]
-            cells = " | ".join(f'{float(r["distance_mm"]):.4f}' if r else "–" for r in got)
-            tail = (f"{sum(d) / len(d):.4f} | {100 * (max(d) - min(d)) / (sum(d) / len(d)):.1f}%"
-                    if len(d) == len(got) else "– | –")
-            w(f"| {label} | {dx} | {cells} | {tail} |")
+            placement_row(w, label, dx, [find("human", dx, step(dx, k), t, 2, 2, 6, 0.2, sh)
+                                         for sh in (0,) + SHIFTS])
+
+
+def placement_row(w, label, dx, got):
+    """One row of a placement table: each placement's distance (`got`, None where missing), their
+    mean and spread; returns the mean, or None unless every placement is there."""
+    d = [float(r["distance_mm"]) for r in got if r]
+    cells = " | ".join(f'{float(r["distance_mm"]):.4f}' if r else "–" for r in got)
+    mean = sum(d) / len(d) if len(d) == len(got) else None
+    tail = f"{mean:.4f} | {100 * (max(d) - min(d)) / mean:.1f}%" if mean else "– | –"
+    w(f"| {label} | {dx} | {cells} | {tail} |")
+    return mean
 
 
 def strides(find, w):
@@ -436,16 +439,10 @@ def sg_convergence(find, w):
     for label, t, f, dxs in variants:
         means = []
         for dx in dxs:
-            got = [find("human", dx, f(dx), t, 2, 2, 6, 0.2, sh, sg) for sh in (0,) + SHIFTS]
-            d = [float(r["distance_mm"]) for r in got if r]
-            cells = " | ".join(f'{float(r["distance_mm"]):.4f}' if r else "–" for r in got)
-            if len(d) == len(got):
-                m = sum(d) / len(d)
+            m = placement_row(w, label, dx, [find("human", dx, f(dx), t, 2, 2, 6, 0.2, sh, sg)
+                                             for sh in (0,) + SHIFTS])
+            if m is not None:
                 means.append(m)
-                tail = f"{m:.4f} | {100 * (max(d) - min(d)) / m:.1f}%"
-            else:
-                tail = "– | –"
-            w(f"| {label} | {dx} | {cells} | {tail} |")
         # Richardson over the three finest dx with all four placements.
         if len(means) >= 3:
             hs = dxs[len(means) - 3:len(means)]
