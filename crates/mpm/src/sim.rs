@@ -76,6 +76,17 @@ pub struct SimParams {
     /// step.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub f_from_shape_gradient: bool,
+    /// A floor that acts on the particles rather than on the grid: a plane across the last axis at
+    /// this height in m that no particle centre ends a step below (default None: only the grid
+    /// floor, the original's). A particle that would is put back on the plane, its velocity into
+    /// it removed and its tangential velocity treated by the floor rule `boundary.floor` with the
+    /// normal velocity removed as the impulse, within the step (see
+    /// `transfer::particle_floor`). The grid floor acts on every particle within 1.5 cells of its
+    /// top node layer, a depth of the body that shrinks with dx; this floor acts on the particles
+    /// that touch it, at every dx. It must lie at least (`boundary.low_layers` + 0.5)·dx above
+    /// the domain's floor, out of the grid floor's reach, and below every particle at the start.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particle_floor: Option<f64>,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -181,6 +192,18 @@ fn validate_params<const D: usize>(p: &SimParams) -> Result<(), SimError> {
     }
     if p.boundary.low_layers == 0 {
         return Err(SimError::invalid("boundary.low_layers", 0, ">= 1"));
+    }
+    if let Some(h) = p.particle_floor {
+        let lowest = (p.boundary.low_layers as f64 + 0.5) * p.dx;
+        if !(h.is_finite() && h >= lowest) {
+            return Err(SimError::invalid(
+                "particle_floor",
+                h,
+                &format!(
+                    "a height in m >= (boundary.low_layers + 0.5)·dx = {lowest:e}, out of the grid floor's reach"
+                ),
+            ));
+        }
     }
     if !(0.0..=1.0).contains(&p.flip) {
         return Err(SimError::invalid("flip", p.flip, "a fraction in [0, 1]"));
@@ -304,6 +327,15 @@ impl<const D: usize> Simulation<D> {
             s.particles.f_lo = vec![Matrix::zeros(); s.particles.len()];
         }
         validate_particles(&s.particles, s.materials.len())?;
+        if let Some(h) = s.params.particle_floor {
+            if let Some(i) = s.particles.x.iter().position(|x| x[D - 1] < h) {
+                return Err(SimError::invalid(
+                    &format!("particles.x[{i}]"),
+                    format!("{:?}", s.particles.x[i].as_slice()),
+                    &format!("a position on or above the particle floor at {h:e} m"),
+                ));
+            }
+        }
         let p = &s.params;
         let mirror = mirror_plane(p)?;
         let domain_nodes: [i64; D] = std::array::from_fn(|d| p.domain_nodes[d] as i64);
@@ -425,6 +457,7 @@ impl<const D: usize> Simulation<D> {
             step: self.step,
             time: self.time(),
             f_from_shape_gradient: self.params.f_from_shape_gradient,
+            particle_floor: self.params.particle_floor,
         };
         let (lo, mut hi) = self.bounds;
         if let Some(k) = self.mirror {
@@ -444,6 +477,15 @@ impl<const D: usize> Simulation<D> {
         }
         self.bounds =
             transfer::grid_to_particle(&ctx, &mut self.particles, &mut self.grid, team, flip)?;
+        if let Some(height) = ctx.particle_floor {
+            self.bounds = transfer::particle_floor(
+                &ctx,
+                height,
+                &mut self.particles,
+                &mut self.grid,
+                self.bounds,
+            )?;
+        }
         self.step += 1;
         Ok(())
     }
@@ -570,6 +612,13 @@ impl<const D: usize> Simulation<D> {
                     "kernel",
                     "frozen-baseline",
                     "the current kernel with f_from_shape_gradient (the frozen one predates it)",
+                ));
+            }
+            if self.params.particle_floor.is_some() {
+                return Err(SimError::invalid(
+                    "kernel",
+                    "frozen-baseline",
+                    "the current kernel with a particle floor (the frozen one predates it)",
                 ));
             }
         }

@@ -665,6 +665,8 @@ pub(crate) struct StepContext<'a, const D: usize> {
     pub time: f64,
     /// F from the shape functions' velocity gradient instead of C ([`crate::SimParams`]).
     pub f_from_shape_gradient: bool,
+    /// The height in m of the floor that acts on the particles ([`crate::SimParams`]).
+    pub particle_floor: Option<f64>,
 }
 
 /// A `D`-vector padded to four lanes (velocity lanes first, lane 3 = `last`).
@@ -1624,6 +1626,58 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
             lo[d] = lo[d].min(next.base[d]);
             hi[d] = hi[d].max(next.base[d]);
         }
+    }
+    Ok((lo, hi))
+}
+
+/// The floor that acts on the particles (`SimParams::particle_floor`), after grid-to-particle: each
+/// particle whose centre ended the step below the plane at `height` is put back on it, and its
+/// motion over the step corrected as if the floor rule had acted during it. The normal velocity
+/// that would have kept it on the plane is v_z + δ/dt (δ its depth below the plane); it keeps the
+/// larger of that and 0 (an inelastic contact), and the change J is the normal impulse per unit
+/// mass, which the rule turns into the tangential correction (Coulomb friction: the tangential
+/// speed reduced by μ·J). The tangential position is corrected by the step's share of that change,
+/// so that a sticking particle does not slide for one step before it sticks. Its cached weights and
+/// the bounds follow the new position. Serial and in particle order: the same for every thread
+/// count. With FLIP the correction is applied to the blended velocity.
+pub(crate) fn particle_floor<const D: usize>(
+    ctx: &StepContext<'_, D>,
+    height: f64,
+    particles: &mut ParticleSet<D>,
+    grid: &mut Grid<D>,
+    (mut lo, mut hi): Bounds<D>,
+) -> Result<Bounds<D>, SimError> {
+    let z = D - 1;
+    let rule = ctx.boundary.floor;
+    let kept = rule.kept_over(ctx.dt);
+    let dt = ctx.dt;
+    let ParticleSet { x, v, fixed, .. } = particles;
+    for p in 0..x.len() {
+        if x[p][z] >= height || fixed[p] {
+            continue;
+        }
+        let depth = height - x[p][z];
+        let normal = (v[p][z] + (depth / dt as f64) as Real).max(0.0);
+        let impulse = normal - v[p][z];
+        // The rule, applied to the velocity as if it moved into the floor at the impulse's speed,
+        // removes that normal part and treats the tangential part.
+        let mut w = v[p];
+        w[z] = -impulse;
+        rule.apply_over(&mut w, z, kept);
+        for d in 0..z {
+            x[p][d] -= (dt * (v[p][d] - w[d])) as f64;
+        }
+        x[p][z] = height;
+        w[z] = normal;
+        v[p] = w;
+        let (wts, in_range) = weights_in_range(&x[p], ctx.inv_dx);
+        check_finite(ctx, &x[p], in_range, w.iter().all(|c| c.is_finite()), p)?;
+        check_in_domain(ctx, &x[p], &wts.base, p)?;
+        for d in 0..D {
+            lo[d] = lo[d].min(wts.base[d]);
+            hi[d] = hi[d].max(wts.base[d]);
+        }
+        grid.weights[p] = wts;
     }
     Ok((lo, hi))
 }

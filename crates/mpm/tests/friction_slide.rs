@@ -1,7 +1,8 @@
 //! A block of the walker's elastomer and thickness sliding on the friction floor (2D, gravity, no
 //! damping), pushed to v0 = 10 mm/s after it has settled: Coulomb's law stops it after v0²/(2μg).
 //! The grid's friction stops it short, by more the larger μ, dx and dt (docs/validation.md,
-//! "Friction floor"). Diagnostic table, by hand:
+//! "Friction floor"); the floor on the particles (`SimParams::particle_floor`) stops it where
+//! Coulomb says at every dx. Diagnostic table, by hand:
 //!
 //!     cargo test -p magevo-mpm --release --test friction_slide -- --ignored --nocapture
 
@@ -10,8 +11,10 @@ use common::*;
 use magevo_mpm::*;
 
 /// (sliding distance, m; the block's lowest particle's height above the floor at rest, m; the
-/// analytic distance v0²/(2μg), m) for a block of the walker's thickness at grid spacing `dx`.
-fn slide(dx: f64, cfl: f64, mu: f64, v0: f64) -> (f64, f64, f64) {
+/// analytic distance v0²/(2μg), m) for a block of the walker's thickness at grid spacing `dx`,
+/// on the grid floor or, given its height in m, on a floor on the particles (the block's lowest
+/// particles' height is then measured from that plane).
+fn slide(dx: f64, cfl: f64, mu: f64, v0: f64, particle_floor: Option<f64>) -> (f64, f64, f64) {
     let g = 9.81;
     let material = walker_material();
     let c = timestep::wave_speed::<2>(&material, 1860.0);
@@ -22,11 +25,12 @@ fn slide(dx: f64, cfl: f64, mu: f64, v0: f64) -> (f64, f64, f64) {
         floor: WallRule::Friction { mu },
         ..Boundary::default()
     };
+    params.particle_floor = particle_floor;
     let mut ps = ParticleSet::<2>::new();
     push_block(
         &mut ps,
         &BlockSpec {
-            lo: [1e-3, 2.0 * dx],
+            lo: [1e-3, particle_floor.unwrap_or(2.0 * dx)],
             size: [1e-3, 0.185e-3],
             spacing: dx / 4.0,
             density: 1860.0,
@@ -46,7 +50,8 @@ fn slide(dx: f64, cfl: f64, mu: f64, v0: f64) -> (f64, f64, f64) {
         .x
         .iter()
         .map(|x| x[1])
-        .fold(f64::MAX, f64::min);
+        .fold(f64::MAX, f64::min)
+        - particle_floor.unwrap_or(0.0);
     let mut snap = sim.snapshot();
     for v in snap.particles.v.iter_mut() {
         *v = Vector::<2>::new(v0 as Real, 0.0);
@@ -70,8 +75,8 @@ fn slide(dx: f64, cfl: f64, mu: f64, v0: f64) -> (f64, f64, f64) {
 /// the floor, on the top of the two node layers the floor rule acts on (measured 2.12–2.13 dx).
 #[test]
 fn a_block_sliding_on_the_friction_floor_stops_near_where_coulomb_says() {
-    let (coarse, rest, want) = slide(1e-4, 0.126, 0.5, 0.01);
-    let (fine, _, _) = slide(5e-5, 0.126, 0.5, 0.01);
+    let (coarse, rest, want) = slide(1e-4, 0.126, 0.5, 0.01, None);
+    let (fine, _, _) = slide(5e-5, 0.126, 0.5, 0.01, None);
     let err = |d: f64| d / want - 1.0;
     println!(
         "slides {:.3} / {:.3} um at dx 0.1 / 0.05 mm against {:.3} um; rests {:.2} dx up",
@@ -98,6 +103,32 @@ fn a_block_sliding_on_the_friction_floor_stops_near_where_coulomb_says() {
     );
 }
 
+/// The same block on a floor on the particles 0.3 mm up: it rests with its lowest particles on
+/// the plane, and slides within 1% of Coulomb's distance at dx 0.1 and 0.05 mm alike (measured
+/// +0.34% / +0.42%), where the grid floor stops it short by 2.7% / 1.2%.
+#[test]
+fn on_the_particle_floor_the_block_stops_where_coulomb_says_at_every_dx() {
+    let floor = Some(3e-4);
+    let (coarse, rest, want) = slide(1e-4, 0.126, 0.5, 0.01, floor);
+    let (fine, rest_fine, _) = slide(5e-5, 0.126, 0.5, 0.01, floor);
+    let err = |d: f64| d / want - 1.0;
+    println!(
+        "slides {:.3} / {:.3} um at dx 0.1 / 0.05 mm against {:.3} um ({:+.2}% / {:+.2}%); rests {:e} / {:e} m above the plane",
+        coarse * 1e6,
+        fine * 1e6,
+        want * 1e6,
+        100.0 * err(coarse),
+        100.0 * err(fine),
+        rest,
+        rest_fine
+    );
+    for (dx, e) in [(0.1, err(coarse)), (0.05, err(fine))] {
+        assert!(e.abs() < 0.01, "dx {dx} mm: {:+.2}%", 100.0 * e);
+    }
+    assert_eq!(rest, 0.0, "the lowest particle rests on the plane");
+    assert_eq!(rest_fine, 0.0, "the lowest particle rests on the plane");
+}
+
 #[test]
 #[ignore = "diagnostic table"]
 fn sliding_block_table() {
@@ -110,7 +141,7 @@ fn sliding_block_table() {
     cases.extend([(1.0, 1e-4, 0.063), (1.0, 1e-4, 0.0315)]);
     for (mu, dx, cfl) in cases {
         {
-            let (d, rest, want) = slide(dx, cfl, mu, 0.01);
+            let (d, rest, want) = slide(dx, cfl, mu, 0.01, None);
             println!(
                 "mu {mu}, CFL {cfl}, dx {:.2} mm: slides {:.3} um (Coulomb {:.3} um, {:+.1}%), rests {:.1} um above the floor ({:.2} dx)",
                 dx * 1e3,

@@ -29,6 +29,7 @@ fn amplitudes_with(cfl: f64, flip: f64, shape: bool, windows: usize) -> Vec<f64>
     let params = SimParams {
         flip,
         f_from_shape_gradient: shape,
+        particle_floor: None,
         ..quiet_params::<2>(dx, 100, dt)
     };
     let mut ps = ParticleSet::<2>::new();

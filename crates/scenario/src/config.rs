@@ -188,6 +188,16 @@ pub struct PhysicsConfig {
     /// Written into resolved files only when not "strain".
     #[serde(default = "d_plane", skip_serializing_if = "is_plane_strain")]
     pub plane: String,
+    /// Height in mm of a floor that acts on the particles instead of the grid nodes (default none:
+    /// the grid floor, the original's, at the nodes z = 0 and dx). The grid floor reaches every
+    /// particle within 1.5 cells of its top node layer, a depth of the body proportional to dx; a
+    /// floor on the particles (`SimParams::particle_floor`) reaches only those that touch it, the
+    /// same at every dx. `boundary.floor`'s rule acts on each particle that would end a step below
+    /// the plane. It must lie at least (`boundary.low_layers` + 0.5)·dx above z = 0 and below the
+    /// robot's lowest particles at the start. Heights in the height rules stay measured from
+    /// z = 0. Written into resolved files only when set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particle_floor_mm: Option<f64>,
 }
 
 fn d_plane() -> String {
@@ -225,6 +235,7 @@ impl Default for PhysicsConfig {
             flip_time_s: 0.0,
             strain_update: d_strain_update(),
             plane: d_plane(),
+            particle_floor_mm: None,
         }
     }
 }
@@ -701,6 +712,15 @@ fn positive(key: &str, v: f64) -> Result<(), Invalid> {
 }
 
 impl ScenarioConfig {
+    /// Where the floor is for a particle's centre, mm: the plane of `physics.particle_floor_mm`,
+    /// or, on the grid floor, where a particle's interpolation stencil reaches the floor's node
+    /// layers, `(boundary.low_layers + 0.5) · domain.dx_mm`.
+    pub fn floor_z_mm(&self) -> f64 {
+        self.physics
+            .particle_floor_mm
+            .unwrap_or((self.boundary.low_layers as f64 + 0.5) * self.domain.dx_mm)
+    }
+
     /// Checks every value, section by section in the order of the file; the first value out of
     /// range is the error. `dt` is the time step the scenario runs with (`Scenario::dt`).
     pub fn validate(&self, dt: f64) -> Result<(), Invalid> {
@@ -940,6 +960,20 @@ impl RobotConfig {
                     &format!(
                         "the robot inside the domain with a margin: {dx}..{} mm",
                         c.domain.size_mm[a] - 3.0 * dx
+                    ),
+                );
+            }
+        }
+        if let Some(h) = c.physics.particle_floor_mm {
+            let lowest = (c.boundary.low_layers as f64 + 0.5) * dx;
+            if !(h.is_finite() && h >= lowest && h <= r.origin_mm[2]) {
+                return bad(
+                    "physics.particle_floor_mm",
+                    h.to_string(),
+                    &format!(
+                        "a height in mm from (boundary.low_layers + 0.5)·dx = {lowest} (out of \
+                         the grid floor's reach) to the robot's bottom, robot.origin_mm[2] = {}",
+                        r.origin_mm[2]
                     ),
                 );
             }

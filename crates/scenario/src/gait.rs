@@ -50,9 +50,8 @@ pub struct GaitConfig {
     #[serde(default)]
     pub floor_contact: bool,
     /// Floor contact: how far above the floor the lowest particle may stay and still count as
-    /// touching it, mm. The floor, for a particle, is where its interpolation stencil reaches
-    /// the floor's grid nodes: `(boundary.low_layers + 0.5) · domain.dx_mm` above z = 0.
-    /// Default 0.05.
+    /// touching it, mm, above [`ScenarioConfig::floor_z_mm`] (the plane of a floor on the
+    /// particles, or where a particle's stencil reaches the grid floor's nodes). Default 0.05.
     #[serde(default = "d_gap")]
     pub contact_gap_mm: f64,
     /// Floor contact: the cycle length, s. Default: the field program's period (1 / frequency;
@@ -172,8 +171,8 @@ pub struct GaitReport {
     /// check, mm; negative means the body turned over.
     pub min_end_lead_mm: f64,
     /// Per field cycle checked for floor contact (complete cycles only), the lowest particle's
-    /// lowest height at a check in it, mm; a value above the contact height (the floor's
-    /// `(low_layers + 0.5) · dx` plus `contact_gap_mm`) is a cycle in the air.
+    /// lowest height at a check in it, mm; a value above the contact height
+    /// ([`ScenarioConfig::floor_z_mm`] plus `contact_gap_mm`) is a cycle in the air.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub cycle_lowest_mm: Vec<f64>,
 }
@@ -200,8 +199,7 @@ impl GaitMonitor {
         Self {
             backward_limit_mm: c.fitness.backward_limit_mm,
             height_rule: c.fitness.height_rule.clone(),
-            contact_z_mm: (c.boundary.low_layers as f64 + 0.5) * c.domain.dx_mm
-                + gait.contact_gap_mm,
+            contact_z_mm: c.floor_z_mm() + gait.contact_gap_mm,
             cycle_s,
             cycle: 0,
             touched: false,

@@ -24,6 +24,8 @@ impl ScenarioConfig {
             ("time", "dt_s") => Some(&mut self.time.dt_s),
             ("time", "cfl") => self.time.cfl.as_mut(),
             ("physics", "damping") => Some(&mut self.physics.damping),
+            ("physics", "flip_time_s") => Some(&mut self.physics.flip_time_s),
+            ("physics", "particle_floor_mm") => self.physics.particle_floor_mm.as_mut(),
             ("boundary", wall) => {
                 let (side, field) = wall.split_once('.')?;
                 let rule = match side {
@@ -160,7 +162,8 @@ mod tests {
     }
 
     /// Scenarios that between them hold every variant with reals: the presets, each field
-    /// program, each height rule, friction and grip walls and a CFL limit.
+    /// program, each height rule, friction and grip walls, a CFL limit, FLIP's time and a floor on
+    /// the particles.
     fn variants() -> Vec<Scenario> {
         let sets: Vec<Vec<&str>> = vec![
             vec![],
@@ -177,6 +180,7 @@ mod tests {
                 "boundary.walls={ rule = \"grip\", time_s = 2e-5 }",
             ],
             vec!["time.cfl=0.3"],
+            vec!["physics.flip_time_s=7e-5", "physics.particle_floor_mm=0.3"],
             vec!["dim=2"],
             vec!["fitness.gait.cycle_s=0.1"],
         ];

@@ -413,6 +413,7 @@ impl Scenario {
             symmetry_plane: mirror.map(|(plane, _)| plane * mm),
             flip: c.physics.flip_fraction(self.dt()),
             f_from_shape_gradient: c.physics.strain_update == "shape-gradient",
+            particle_floor: c.physics.particle_floor_mm.map(|h| h * mm),
         };
         Simulation::new(params, materials, particles).map_err(|source| ScenarioError::Setup {
             file: self.source.clone(),

@@ -271,3 +271,31 @@ fn physics_plane_stress_softens_the_2d_material_only() {
         "{msg}"
     );
 }
+
+/// `physics.particle_floor_mm` reaches the engine in m, stays out of resolved files when unset,
+/// and a plane within the grid floor's reach or above the robot is refused with the key and the
+/// allowed range.
+#[test]
+fn physics_particle_floor_is_validated_and_reaches_the_engine_in_metres() {
+    let floor_of = |s: &Scenario| {
+        s.build::<2>(&human_design())
+            .unwrap()
+            .params()
+            .particle_floor
+    };
+    let s = scenario(&["dim=2", "physics.particle_floor_mm=0.3"]);
+    assert_eq!(floor_of(&s), Some(0.3e-3));
+    assert!(s.to_toml().lines().any(|l| l == "particle_floor_mm = 0.3"));
+    let default = scenario(&["dim=2"]);
+    assert_eq!(floor_of(&default), None);
+    assert!(!default.to_toml().contains("particle_floor"));
+    for (value, why) in [("0.2", "grid floor's reach"), ("1.8", "robot.origin_mm[2]")] {
+        let e = Scenario::load(None, None, &[format!("physics.particle_floor_mm={value}")])
+            .unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("physics.particle_floor_mm") && msg.contains(value) && msg.contains(why),
+            "{msg}"
+        );
+    }
+}

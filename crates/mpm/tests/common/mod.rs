@@ -20,6 +20,7 @@ pub fn quiet_params<const D: usize>(dx: f64, domain_nodes: usize, dt: f64) -> Si
         symmetry_plane: None,
         flip: 0.0,
         f_from_shape_gradient: false,
+        particle_floor: None,
     }
 }
 
@@ -201,6 +202,7 @@ pub fn small_strip_2d(seed: u64) -> (SimParams, Vec<Material>, ParticleSet<2>) {
         symmetry_plane: None,
         flip: 0.0,
         f_from_shape_gradient: false,
+        particle_floor: None,
     };
     let mut ps = ParticleSet::<2>::new();
     let br = 0.0778;
