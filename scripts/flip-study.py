@@ -47,7 +47,8 @@ TAU_DAMPING = 1 / 180
 TAUS = ["0", "7e-06", "7e-05", "0.0007", repr(TAU_DAMPING), "0.007", "inf"]
 DT_TAUS = ["0", "7e-05", repr(TAU_DAMPING), "inf"]
 FIELDS = ["design", "family", "dx_mm", "dt_s", "flip_time_s", "low_layers", "dim", "rows_per_cell",
-          "duration_s", "y_shift_cells", "strain_update", "plane", "particles", "steps",
+          "duration_s", "y_shift_cells", "strain_update", "plane", "particle_floor_mm", "particles",
+          "steps",
           "distance_mm", "rise_um", "strides_mm", "wall_s", "command"]
 # The field program's cycle (10 Hz): the strides are the central segment's advance over each.
 CYCLE_S = 0.1
@@ -61,12 +62,14 @@ SHIFTS = (0.25, 0.5, 0.75)
 
 
 def command(design, dx, dt, tau, layers=2, dim=2, rows=6, duration=0.2, shift=0, strain="affine",
-            plane="strain"):
+            plane="strain", floor=""):
     extra = ["--set", f"boundary.low_layers={layers}"] if layers != 2 else []
     if strain != "affine":
         extra += ["--set", f'physics.strain_update="{strain}"']
     if plane != "strain":
         extra += ["--set", f'physics.plane="{plane}"']
+    if floor:
+        extra += ["--set", f"physics.particle_floor_mm={floor}"]
     if shift:
         x, y, z = ORIGIN_MM
         extra += ["--set", f"robot.origin_mm=[{x}, {y + shift * dx:.6g}, {z}]"]
@@ -162,6 +165,25 @@ def points(designs):
     # The 2D model in plane stress (`physics.plane = "stress"`): a narrow strip's bending
     # stiffness, against plane strain's infinitely wide one, to set beside 3D.
     pts += [(d, "plane-stress", 0.1, step(), "0", 2, 2, 8, 0.2, 0, sg, "stress") for d in names]
+    # Is the grid floor's reach (1.5 cells above its top node layer, a depth of the body that
+    # shrinks with dx) what makes the distance fall with dx? The fixed step's dx family over the
+    # four placements again, with a floor on the particles at 0.3 mm (`physics.particle_floor_mm`),
+    # whose reach does not depend on dx.
+    pf = "particle-floor"
+    pts += [("human", pf, dx, step(), "0", 2, 2, 6, 0.2, shift, sg, "strain", "0.3")
+            for dx in (0.1, 0.07, 0.05, 0.035) for shift in (0,) + SHIFTS]
+    # Its strides over five cycles, and the eight designs at `accurate`'s lattice on it: their
+    # ranking at dx 0.1 against dx 0.05 mm, and 2D against 3D.
+    floor = ("strain", "0.3")
+    pts += [("human", pf, dx, step(), "0", 2, 2, 6, 0.5, 0, sg) + floor for dx in (0.1, 0.07, 0.05)]
+    pts += [(d, pf, dx, step(), "0", 2, 2, 8, 0.2, 0, sg) + floor
+            for dx in (0.1, 0.05) for d, _ in DESIGNS]
+    pts += [(d, pf, 0.1, step(), "0", 2, 3, 8, 0.2, 0, sg) + floor for d, _ in DESIGNS]
+    # One refinement further (dx 0.025 mm, at half the step: 7e-7 s would be CFL 0.5 there), and
+    # dx 0.035 at that step too, to see what the step alone does at the finest grids.
+    pts += [("human", pf, 0.025, step(k=2), "0", 2, 2, 6, 0.2, shift, sg) + floor
+            for shift in (0,) + SHIFTS]
+    pts += [("human", pf, 0.035, step(k=2), "0", 2, 2, 6, 0.2, 0, sg) + floor]
     if designs:
         for d, _ in DESIGNS[1:]:
             for t in ("0", "7e-05", repr(TAU_DAMPING)):
@@ -179,22 +201,24 @@ def points(designs):
     return pts
 
 
-DEFAULT_EXTRAS = (2, 2, 6, 0.2, 0, "affine", "strain")
+DEFAULT_EXTRAS = (2, 2, 6, 0.2, 0, "affine", "strain", "")
 
 
 def extras(p):
     """A point's (low_layers, dim, rows per cell across the thickness, duration in s, y shift in
-    cells, strain update, 2D plane condition), defaults (2, 2, 6, 0.2, 0, "affine", "strain")."""
-    return tuple(p[5:12]) + DEFAULT_EXTRAS[len(p[5:12]):]
+    cells, strain update, 2D plane condition, particle floor's height in mm or "" for the grid
+    floor), defaults (2, 2, 6, 0.2, 0, "affine", "strain", "")."""
+    return tuple(p[5:13]) + DEFAULT_EXTRAS[len(p[5:13]):]
 
 
 def key(p):
     d, _, dx, dt, tau = p[:5]
-    layers, dim, rows, duration, shift, strain, plane = extras(p)
+    layers, dim, rows, duration, shift, strain, plane, floor = extras(p)
     return (f"{d}_{dx}_{dt!r}_{tau}" + (f"_layers{layers}" if layers != 2 else "")
             + (f"_{dim}d" if dim != 2 else "") + (f"_rows{rows}" if rows != 6 else "")
             + (f"_{duration}s" if duration != 0.2 else "") + (f"_y{shift}" if shift else "")
-            + ("_sg" if strain != "affine" else "") + (f"_plane-{plane}" if plane != "strain" else ""))
+            + ("_sg" if strain != "affine" else "") + (f"_plane-{plane}" if plane != "strain" else "")
+            + (f"_pfloor{floor}" if floor else ""))
 
 
 def ident(p):
@@ -205,8 +229,8 @@ def ident(p):
 
 def simulate(p):
     d, family, dx, dt, tau = p[:5]
-    layers, dim, rows, duration, shift, strain, plane = extras(p)
-    args = command(d, dx, dt, tau, layers, dim, rows, duration, shift, strain, plane)
+    layers, dim, rows, duration, shift, strain, plane, floor = extras(p)
+    args = command(d, dx, dt, tau, layers, dim, rows, duration, shift, strain, plane, floor)
     out = os.path.join(SCRATCH, key(p))
     s = simulate_once([BIN] + args[1:] + ["-q"], out, nice=True)
     header, data = read_trajectory(os.path.join(out, "trajectory.csv"))
@@ -214,7 +238,8 @@ def simulate(p):
     strides = cycle_strides(header, data, duration)
     return dict(design=d, family=family, dx_mm=dx, dt_s=repr(dt), flip_time_s=tau,
                 low_layers=layers, dim=dim, rows_per_cell=rows, duration_s=duration,
-                y_shift_cells=shift, strain_update=strain, plane=plane, particles=s["particles"],
+                y_shift_cells=shift, strain_update=strain, plane=plane, particle_floor_mm=floor,
+                particles=s["particles"],
                 steps=s["steps"],
                 distance_mm=f'{s["distance_mm"]:.5f}', rise_um=f"{rise:.3f}",
                 strides_mm=";".join(f"{v:.5f}" for v in strides),
@@ -236,7 +261,8 @@ def row_ident(r):
     return (r["design"], float(r["dx_mm"]), f'{float(r["dt_s"]):.6e}', r["flip_time_s"],
             int(r.get("low_layers") or 2), int(r.get("dim") or 2), int(r.get("rows_per_cell") or 6),
             float(r.get("duration_s") or 0.2), float(r.get("y_shift_cells") or 0),
-            r.get("strain_update") or "affine", r.get("plane") or "strain")
+            r.get("strain_update") or "affine", r.get("plane") or "strain",
+            r.get("particle_floor_mm") or "")
 
 
 def load():
@@ -259,6 +285,18 @@ def run(args):
             seen.add(k)
             unique.append(p)
     new = not os.path.exists(POINTS)
+    if not new:
+        with open(POINTS) as f:
+            header = next(csv.reader(f))
+        if header != FIELDS:
+            # A column was added since the table was written: rewrite it with the new header
+            # (the old rows leave it empty) before appending, atomically.
+            old = load()
+            with open(POINTS + ".tmp", "w", newline="") as f:
+                w = csv.DictWriter(f, FIELDS, restval="")
+                w.writeheader()
+                w.writerows(old)
+            os.replace(POINTS + ".tmp", POINTS)
     with open(POINTS, "a", newline="") as f, ThreadPoolExecutor(args.jobs) as pool:
         w = csv.DictWriter(f, FIELDS)
         if new:
@@ -431,15 +469,18 @@ def sg_convergence(find, w):
           "0.2 s): distance (mm) per placement (0, 1/4, 1/2, 3/4 of a cell along y); mean, spread "
           "(max - min) in % of the mean\n",
           "| | dx (mm) | 0 | 1/4 | 1/2 | 3/4 | mean | spread |")
-    variants = (("APIC, thesis CFL number", "0", lambda dx: step(dx), (0.1, 0.07, 0.05)),
-                ("APIC, 7e-7 s at every dx", "0", lambda dx: step(), (0.1, 0.07, 0.05, 0.035)),
+    every = (0.1, 0.07, 0.05, 0.035)
+    variants = (("APIC, thesis CFL number", "0", lambda dx: step(dx), (0.1, 0.07, 0.05), ()),
+                ("APIC, 7e-7 s at every dx", "0", lambda dx: step(), every, ()),
                 ("tau = 1/gamma, a quarter of the CFL number", tau, lambda dx: step(dx, 4),
-                 (0.1, 0.07, 0.05)))
+                 (0.1, 0.07, 0.05), ()),
+                ("APIC, 7e-7 s, floor on the particles at 0.3 mm", "0", lambda dx: step(), every,
+                 ("strain", "0.3")))
     fits = []
-    for label, t, f, dxs in variants:
+    for label, t, f, dxs, more in variants:
         means = []
         for dx in dxs:
-            m = placement_row(w, label, dx, [find("human", dx, f(dx), t, 2, 2, 6, 0.2, sh, sg)
+            m = placement_row(w, label, dx, [find("human", dx, f(dx), t, 2, 2, 6, 0.2, sh, sg, *more)
                                              for sh in (0,) + SHIFTS])
             if m is not None:
                 means.append(m)

@@ -1004,8 +1004,9 @@ pub struct RunDir {
     pub verification: Option<Verification>,
     /// The run's `long-*/` folders ([`LongSimulation`]), by name.
     pub long: Vec<LongSimulation>,
-    /// Where the robot meets the floor ([`floor_contact_mm`]), from the grid spacing and the
-    /// floor layers in `config.resolved.toml`; 0 when that file is absent.
+    /// Where the robot meets the floor: the plane of a floor on the particles, or
+    /// [`floor_contact_mm`] from the grid spacing and the floor layers in `config.resolved.toml`;
+    /// 0 when that file is absent.
     pub floor_mm: f64,
 }
 
@@ -1220,8 +1221,9 @@ pub fn read_field_period(path: &Path) -> Result<Option<f64>, FileError> {
     Ok(period.filter(|p| p.is_finite() && *p > 0.0))
 }
 
-/// The floor height of the scenario in a `config.resolved.toml` (keys `scenario.domain.dx_mm` and
-/// `scenario.boundary.low_layers`, both written by every resolved experiment).
+/// The floor height of the scenario in a `config.resolved.toml`: `scenario.physics.particle_floor_mm`
+/// where it is set, and otherwise from `scenario.domain.dx_mm` and `scenario.boundary.low_layers`,
+/// both written by every resolved experiment.
 fn read_floor(path: &Path) -> Result<f64, FileError> {
     let table = read_toml_table(path)?;
     // A test-function run has no robot and so no floor: its figures are plotted from 0.
@@ -1235,6 +1237,10 @@ fn read_floor(path: &Path) -> Result<f64, FileError> {
             .and_then(|s| s.get(key))
             .cloned()
     };
+    // A floor on the particles is a plane at that height (`scenario.physics.particle_floor_mm`).
+    if let Some(h) = get("physics", "particle_floor_mm").and_then(|v| v.as_float()) {
+        return Ok(h);
+    }
     let dx = get("domain", "dx_mm").and_then(|v| v.as_float());
     let layers = get("boundary", "low_layers").and_then(|v| v.as_integer());
     match (dx, layers) {

@@ -3,7 +3,7 @@
 use crate::error::RunError;
 use crate::problem::{combine_samplings, simulate_robust, simulate_sampling, Evaluation};
 use crate::rundir::{field_series, to_trajectory};
-use magevo_format::{atomic_write, floor_contact_mm, write_field, write_trajectory};
+use magevo_format::{atomic_write, write_field, write_trajectory};
 use magevo_mpm::CflReport;
 use magevo_report::anim::{AnimFrame, AnimOptions, AnimWriter};
 use magevo_report::vtk::{PointArray, VtkSeries};
@@ -157,7 +157,7 @@ impl Observer for Outputs<'_> {
 fn anim_options(scenario: &Scenario) -> AnimOptions {
     let c = &scenario.config;
     AnimOptions {
-        floor_mm: floor_contact_mm(c.domain.dx_mm, c.boundary.low_layers),
+        floor_mm: c.floor_z_mm(),
         ..AnimOptions::default()
     }
 }
