@@ -184,6 +184,21 @@ def points(designs):
     pts += [("human", pf, 0.025, step(k=2), "0", 2, 2, 6, 0.2, shift, sg) + floor
             for shift in (0,) + SHIFTS]
     pts += [("human", pf, 0.035, step(k=2), "0", 2, 2, 6, 0.2, 0, sg) + floor]
+    # The step and the window at `accurate`'s lattice on it: CFL 0.25 and half and a quarter of
+    # the thesis's step; the eight designs over 1.2 s.
+    pts += [("human", pf, 0.1, dt, "0", 2, 2, 8, 0.2, 0, sg) + floor
+            for dt in (CFL_DT[0.25], step(k=2), step(k=4), 6.5e-7, 6e-7, 5e-7, 4e-7, 3e-7, 2.5e-7)]
+    pts += [(d, pf, 0.1, step(), "0", 2, 2, 8, 1.2, 0, sg) + floor for d, _ in DESIGNS]
+    # A candidate `accurate` within 2% of the reference: dx 0.05 mm at [2, 2, 4] (the same 15
+    # rows as [2, 2, 8] at 0.1 mm, 2x its particles in 2D, 4x in 3D). The eight designs at 0.2 and
+    # 1.2 s; the human design over 1.2 s at the finer grids for that window's reference; then the
+    # eight in 3D (about 35 minutes a point here).
+    fine = "pf-dx05"
+    pts += [(d, fine, 0.05, step(), "0", 2, 2, 4, t, 0, sg) + floor
+            for t in (0.2, 1.2) for d, _ in DESIGNS]
+    pts += [("human", fine, dx, step(), "0", 2, 2, 6, 1.2, 0, sg) + floor for dx in (0.05, 0.035)]
+    pts += [("human", fine, 0.1, step(), "0", 2, 2, 12, 0.2, 0, sg) + floor]
+    pts += [(d, fine, 0.05, step(), "0", 2, 3, 4, 0.2, 0, sg) + floor for d, _ in DESIGNS]
     if designs:
         for d, _ in DESIGNS[1:]:
             for t in ("0", "7e-05", repr(TAU_DAMPING)):
@@ -361,6 +376,7 @@ def report(_args):
     sg_convergence(find, w)
     sg_accurate(find, w)
     sg_cfl(find, w)
+    particle_floor(find, w)
     designs = [d for d, _ in DESIGNS]
     if any(r["family"] == "designs" for r in rows):
         w("\n## The eight designs at dx 0.1 mm, thesis step: distance (mm) / rise (um)\n")
@@ -474,8 +490,8 @@ def sg_convergence(find, w):
                 ("APIC, 7e-7 s at every dx", "0", lambda dx: step(), every, ()),
                 ("tau = 1/gamma, a quarter of the CFL number", tau, lambda dx: step(dx, 4),
                  (0.1, 0.07, 0.05), ()),
-                ("APIC, 7e-7 s, floor on the particles at 0.3 mm", "0", lambda dx: step(), every,
-                 ("strain", "0.3")))
+                ("APIC, 7e-7 s (3.5e-7 s at dx 0.025), floor on the particles at 0.3 mm", "0",
+                 lambda dx: step() if dx > 0.03 else step(k=2), every + (0.025,), ("strain", "0.3")))
     fits = []
     for label, t, f, dxs, more in variants:
         means = []
@@ -492,7 +508,7 @@ def sg_convergence(find, w):
                 f"over dx {', '.join(map(str, hs))}: observed order {fit[1]:.2f}, extrapolated "
                 f"{fit[0]:.4f} mm (" + ", ".join(f"dx {h} {100 * (m / fit[0] - 1):+.1f}%"
                                                  for h, m in zip(dxs, means)) + ")"
-                if fit else "no Richardson fit: the differences do not shrink"))
+                if fit else "no Richardson fit (the differences change sign or do not shrink)"))
     if fits:
         w("\nRichardson in dx on the placement means:\n")
         for line in fits:
@@ -537,18 +553,7 @@ def sg_accurate(find, w):
     base = cols[0][0]
     w("")
     for c in cols[1:]:
-        both = [d for d in designs if got[(d, base)] and got[(d, c[0])]]
-        if len(both) < 3:
-            continue
-        a = [float(got[(d, base)]["distance_mm"]) for d in both]
-        b = [float(got[(d, c[0])]["distance_mm"]) for d in both]
-        agree = sum((float(got[(d, base)]["rise_um"]) > 6.6) == (float(got[(d, c[0])]["rise_um"]) > 6.6)
-                    for d in both)
-        line = f"- {base} against {c[0]}: Spearman {spearman(a, b):.3f} over {len(both)}"
-        if c[4] == 0.2:
-            change = [100 * (y / x - 1) for x, y in zip(a, b)]
-            line += f", distances {min(change):+.1f}% to {max(change):+.1f}%"
-        w(line + f", height verdicts agree on {agree} of {len(both)}")
+        against(w, got, designs, base, c[0], c[4] == 0.2)
     # Against the affine update at the same lattice (the convergence study's APIC points).
     affine = convergence_points("0.2")
     for dim, col in ((2, base), (3, "3D, [2, 2, 8]")):
@@ -560,18 +565,85 @@ def sg_accurate(find, w):
             w(f"- {col} against the affine update's (results/convergence/friction-mu1): Spearman "
               f"{spearman(a, b):.3f} over {len(both)}, distances {min(change):+.1f}% to {max(change):+.1f}%")
     # 2D (plane strain, plane stress) against 3D, all with the shape gradient.
-    three = "3D, [2, 2, 8]"
     for two in (base, "2D plane stress, [2, 2, 8]"):
-        both = [d for d in designs if got[(d, two)] and got[(d, three)]]
-        ok = [d for d in both if all(float(got[(d, c)]["rise_um"]) <= 6.6 for c in (two, three))]
-        if len(ok) < 3:
-            continue
-        a = [float(got[(d, two)]["distance_mm"]) for d in ok]
-        b = [float(got[(d, three)]["distance_mm"]) for d in ok]
-        gap = [100 * (y / x - 1) for x, y in zip(a, b)]
-        w(f"- {two} against {three} over the {len(ok)} within the height rule in both: Spearman "
-          f"{spearman(a, b):.3f}, 3D {min(gap):+.1f}% to {max(gap):+.1f}% of 2D "
-          f"(mean |difference| {sum(map(abs, gap)) / len(gap):.1f}%)")
+        within_the_rule(w, got, designs, two, "3D, [2, 2, 8]")
+
+
+def against(w, got, designs, base, col, distances=True):
+    """One line: column `col` of the designs' table `got` against column `base`, the Spearman
+    correlation of their distances, the range of the change (where `distances`) and how many
+    height verdicts agree."""
+    both = [d for d in designs if got[(d, base)] and got[(d, col)]]
+    if len(both) < 3:
+        return
+    a = [float(got[(d, base)]["distance_mm"]) for d in both]
+    b = [float(got[(d, col)]["distance_mm"]) for d in both]
+    agree = sum((float(got[(d, base)]["rise_um"]) > MAX_RISE_UM) == (float(got[(d, col)]["rise_um"]) > MAX_RISE_UM)
+                for d in both)
+    line = f"- {base} against {col}: Spearman {spearman(a, b):.3f} over {len(both)}"
+    if distances:
+        change = [100 * (y / x - 1) for x, y in zip(a, b)]
+        line += f", distances {min(change):+.1f}% to {max(change):+.1f}%"
+    w(line + f", height verdicts agree on {agree} of {len(both)}")
+
+
+def within_the_rule(w, got, designs, two, three, gap=True):
+    """One line: the 2D column `two` against the 3D column `three` over the designs within the
+    height rule in both (where not `gap`, any two columns, without 3D's difference from 2D)."""
+    ok = [d for d in designs if got[(d, two)] and got[(d, three)]
+          and all(float(got[(d, c)]["rise_um"]) <= MAX_RISE_UM for c in (two, three))]
+    if len(ok) < 3:
+        return
+    a = [float(got[(d, two)]["distance_mm"]) for d in ok]
+    b = [float(got[(d, three)]["distance_mm"]) for d in ok]
+    line = (f"- {two} against {three} over the {len(ok)} within the height rule in both: Spearman "
+            f"{spearman(a, b):.3f}")
+    if gap:
+        diff = [100 * (y / x - 1) for x, y in zip(a, b)]
+        line += (f", 3D {min(diff):+.1f}% to {max(diff):+.1f}% of 2D "
+                 f"(mean |difference| {sum(map(abs, diff)) / len(diff):.1f}%)")
+    w(line)
+
+
+def particle_floor(find, w):
+    """The floor on the particles at 0.3 mm: the human design's rows and step, the eight designs
+    at `accurate`'s lattice (dx 0.05 mm, 1.2 s, 3D) and at the candidate dx 0.05 mm, [2, 2, 4],
+    beside the grid floor's points."""
+    sg, floor = "shape-gradient", ("strain", "0.3")
+    if not find("human", 0.1, step(), "0", 2, 2, 8, 0.2, 0, sg, *floor):
+        return
+    table(w, "\n## The floor on the particles (0.3 mm), human design, dx 0.1 mm, 0.2 s: distance (mm) "
+          "against the rows\n", "| | [2, 2, 6] | [2, 2, 8] | [2, 2, 12] |")
+    w(distances_row("APIC", [find("human", 0.1, step(), "0", 2, 2, r, 0.2, 0, sg, *floor) for r in (6, 8, 12)]))
+    steps = (CFL_DT[0.25], step(), 6.5e-7, 6e-7, 5e-7, 4e-7, step(k=2), 3e-7, 2.5e-7, step(k=4))
+    table(w, "\n## The floor on the particles (0.3 mm), human design, dx 0.1 mm, [2, 2, 8], 0.2 s: "
+          "distance (mm) against the step (s)\n",
+          "| | CFL 0.25 | " + " | ".join(f"{dt:.3g}" for dt in steps[1:]) + " |")
+    w(distances_row("APIC", [find("human", 0.1, dt, "0", 2, 2, 8, 0.2, 0, sg, *floor) for dt in steps]))
+    cols = (("[2, 2, 8]", 0.1, 2, 8, 0.2, floor), ("dx 0.05, [2, 2, 8]", 0.05, 2, 8, 0.2, floor),
+            ("1.2 s, [2, 2, 8]", 0.1, 2, 8, 1.2, floor), ("3D, [2, 2, 8]", 0.1, 3, 8, 0.2, floor),
+            ("dx 0.05, [2, 2, 4]", 0.05, 2, 4, 0.2, floor), ("dx 0.05, [2, 2, 4], 1.2 s", 0.05, 2, 4, 1.2, floor),
+            ("3D, dx 0.05, [2, 2, 4]", 0.05, 3, 4, 0.2, floor),
+            ("grid floor, [2, 2, 8]", 0.1, 2, 8, 0.2, ()), ("grid floor, 3D, [2, 2, 8]", 0.1, 3, 8, 0.2, ()))
+    designs = [d for d, _ in DESIGNS]
+    got = {(d, c[0]): find(d, c[1], step(), "0", 2, c[2], c[3], c[4], 0, sg, *c[5])
+           for d in designs for c in cols}
+    table(w, "\n## The floor on the particles (0.3 mm), APIC, 7e-7 s: the eight designs, distance (mm) / "
+          "rise (um), * above 6.6 um\n", "| design | " + " | ".join(c[0] for c in cols) + " |")
+    for d in designs:
+        w(f"| {d} | " + " | ".join(rule_cell(got[(d, c[0])]) for c in cols) + " |")
+    w("")
+    for base, col in (("[2, 2, 8]", "dx 0.05, [2, 2, 8]"), ("[2, 2, 8]", "1.2 s, [2, 2, 8]"),
+                      ("[2, 2, 8]", "3D, [2, 2, 8]"), ("[2, 2, 8]", "dx 0.05, [2, 2, 4]"),
+                      ("dx 0.05, [2, 2, 4]", "dx 0.05, [2, 2, 4], 1.2 s"),
+                      ("dx 0.05, [2, 2, 4]", "3D, dx 0.05, [2, 2, 4]"),
+                      ("grid floor, [2, 2, 8]", "grid floor, 3D, [2, 2, 8]")):
+        against(w, got, designs, base, col, "1.2 s" not in col)
+    for two, three in (("[2, 2, 8]", "3D, [2, 2, 8]"), ("dx 0.05, [2, 2, 4]", "3D, dx 0.05, [2, 2, 4]"),
+                       ("grid floor, [2, 2, 8]", "grid floor, 3D, [2, 2, 8]")):
+        within_the_rule(w, got, designs, two, three)
+    for two, three in (("[2, 2, 8]", "1.2 s, [2, 2, 8]"), ("dx 0.05, [2, 2, 4]", "dx 0.05, [2, 2, 4], 1.2 s")):
+        within_the_rule(w, got, designs, two, three, gap=False)
 
 
 def sg_cfl(find, w):

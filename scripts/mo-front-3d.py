@@ -12,7 +12,8 @@ the human design are then simulated
     relative on the human design, docs/keys.md), and
   - in 2D at the `accurate` preset as it was when the check ran (`simulate --dim 2` with the
     friction floor, [2, 2, 8] per cell and the final-step check spelled out: the preset has since
-    gained `physics.strain_update = "shape-gradient"`, which the recorded column predates).
+    gained `physics.strain_update = "shape-gradient"` and `physics.particle_floor_mm = 0.3`,
+    which the recorded column predates).
 
 Each simulation goes to STUDY/front-check/<name>/<model>/ and is skipped when its summary.json
 exists, so an interrupted check continues where it stopped. The table STUDY/front-check.csv

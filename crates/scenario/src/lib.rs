@@ -61,10 +61,11 @@ pub const PRESETS: [&str; 3] = ["thesis", "thesis-code", "accurate"];
 /// lattice sampling); `thesis-code` is the published code (staircase field with a 20-step hold,
 /// random particles at 10¹³ per m³, the all-segment absolute height rule). `accurate` is the
 /// `thesis` walker with a floor whose grip does not grow with the number of steps (Coulomb
-/// friction, μ = 1, instead of the stick rule), 8 particle rows per cell across the thickness,
-/// F updated from the shape functions' gradient (no permanent set under cyclic bending), and the
-/// rules checked at the last step too (docs/validation.md, "The step" and "The walker's dx
-/// dependence").
+/// friction, μ = 1, instead of the stick rule) and that acts on the particles at 0.3 mm rather
+/// than on the grid nodes (the same contact at every dx and wherever the body sits on the grid),
+/// 8 particle rows per cell across the thickness, F updated from the shape functions' gradient
+/// (no permanent set under cyclic bending), and the rules checked at the last step too
+/// (docs/validation.md, "The step", "The walker's dx dependence" and "The floor's reach").
 pub fn preset_scenario(name: &str) -> Result<Table, ScenarioError> {
     let text = match name {
         "thesis" => "",
@@ -89,6 +90,7 @@ mu = 1.0
 per_cell_per_axis = [2, 2, 8]
 [physics]
 strain_update = "shape-gradient"
+particle_floor_mm = 0.3
 [fitness]
 check_final_step = true
 "#

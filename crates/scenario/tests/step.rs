@@ -273,7 +273,7 @@ fn physics_plane_stress_softens_the_2d_material_only() {
 }
 
 /// `physics.particle_floor_mm` reaches the engine in m, stays out of resolved files when unset,
-/// and a plane within the grid floor's reach or above the robot is refused with the key and the
+/// is what `accurate` sets (0.3 mm), and a plane within the grid floor's reach or above the robot is refused with the key and the
 /// allowed range.
 #[test]
 fn physics_particle_floor_is_validated_and_reaches_the_engine_in_metres() {
@@ -289,6 +289,8 @@ fn physics_particle_floor_is_validated_and_reaches_the_engine_in_metres() {
     let default = scenario(&["dim=2"]);
     assert_eq!(floor_of(&default), None);
     assert!(!default.to_toml().contains("particle_floor"));
+    let accurate = Scenario::load(None, Some("accurate"), &["dim=2".to_string()]).unwrap();
+    assert_eq!(floor_of(&accurate), Some(0.3e-3));
     for (value, why) in [("0.2", "grid floor's reach"), ("1.8", "robot.origin_mm[2]")] {
         let e = Scenario::load(None, None, &[format!("physics.particle_floor_mm={value}")])
             .unwrap_err();
