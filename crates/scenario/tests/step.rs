@@ -301,3 +301,36 @@ fn physics_particle_floor_is_validated_and_reaches_the_engine_in_metres() {
         );
     }
 }
+
+/// Regression test of what the floor on the particles does to the walker's dependence on where
+/// it sits on the grid: moving the robot by half a cell along y moves the first stride (friction
+/// floor, shape gradient, thesis step) by 1.8% on the grid floor (1.0692 → 1.0501 mm) and by 0.22%
+/// on the particle floor at 0.3 mm (0.9820 → 0.9842 mm), measured. Four runs of 288 particles, two
+/// at a time (~15 s of CPU).
+#[test]
+fn the_particle_floor_removes_the_walkers_dependence_on_its_place_on_the_grid() {
+    let friction = "{ rule = \"friction\", mu = 1.0 }";
+    let (shape, moved) = (
+        "physics.strain_update=\"shape-gradient\"",
+        "robot.origin_mm=[3.0027, 3.9052, 1.7409]",
+    );
+    let floor = "physics.particle_floor_mm=0.3";
+    let d = strides(&[
+        (friction, 0.126, &[shape]),
+        (friction, 0.126, &[shape, moved]),
+        (friction, 0.126, &[shape, floor]),
+        (friction, 0.126, &[shape, floor, moved]),
+    ]);
+    let (grid, particles) = (change(d[0], d[1]), change(d[2], d[3]));
+    println!(
+        "grid floor {:.5} / {:.5} mm ({:.2}%), particle floor {:.5} / {:.5} mm ({:.3}%)",
+        d[0],
+        d[1],
+        100.0 * grid,
+        d[2],
+        d[3],
+        100.0 * particles
+    );
+    assert!(particles < 0.005, "the particle floor moved {particles}");
+    assert!(grid > 0.01, "the grid floor moved only {grid}");
+}
