@@ -198,6 +198,8 @@ def points(designs):
             for t in (0.2, 1.2) for d, _ in DESIGNS]
     pts += [("human", fine, dx, step(), "0", 2, 2, 6, 1.2, 0, sg) + floor for dx in (0.05, 0.035)]
     pts += [("human", fine, 0.1, step(), "0", 2, 2, 12, 0.2, 0, sg) + floor]
+    # Its step: half and a quarter of the thesis's at dx 0.05 mm, [2, 2, 4].
+    pts += [("human", fine, 0.05, step(k=k), "0", 2, 2, 4, 0.2, 0, sg) + floor for k in (2, 4)]
     pts += [(d, fine, 0.05, step(), "0", 2, 3, 4, 0.2, 0, sg) + floor for d, _ in DESIGNS]
     if designs:
         for d, _ in DESIGNS[1:]:
