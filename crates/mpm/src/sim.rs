@@ -457,7 +457,6 @@ impl<const D: usize> Simulation<D> {
             step: self.step,
             time: self.time(),
             f_from_shape_gradient: self.params.f_from_shape_gradient,
-            particle_floor: self.params.particle_floor,
         };
         let (lo, mut hi) = self.bounds;
         if let Some(k) = self.mirror {
@@ -477,7 +476,7 @@ impl<const D: usize> Simulation<D> {
         }
         self.bounds =
             transfer::grid_to_particle(&ctx, &mut self.particles, &mut self.grid, team, flip)?;
-        if let Some(height) = ctx.particle_floor {
+        if let Some(height) = self.params.particle_floor {
             self.bounds = transfer::particle_floor(
                 &ctx,
                 height,

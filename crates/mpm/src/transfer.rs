@@ -665,8 +665,6 @@ pub(crate) struct StepContext<'a, const D: usize> {
     pub time: f64,
     /// F from the shape functions' velocity gradient instead of C ([`crate::SimParams`]).
     pub f_from_shape_gradient: bool,
-    /// The height in m of the floor that acts on the particles ([`crate::SimParams`]).
-    pub particle_floor: Option<f64>,
 }
 
 /// A `D`-vector padded to four lanes (velocity lanes first, lane 3 = `last`).

@@ -718,7 +718,13 @@ impl ScenarioConfig {
     pub fn floor_z_mm(&self) -> f64 {
         self.physics
             .particle_floor_mm
-            .unwrap_or((self.boundary.low_layers as f64 + 0.5) * self.domain.dx_mm)
+            .unwrap_or_else(|| self.grid_floor_reach_mm())
+    }
+
+    /// How high above z = 0 the grid floor reaches a particle's centre, mm:
+    /// `(boundary.low_layers + 0.5) · domain.dx_mm`.
+    fn grid_floor_reach_mm(&self) -> f64 {
+        (self.boundary.low_layers as f64 + 0.5) * self.domain.dx_mm
     }
 
     /// Checks every value, section by section in the order of the file; the first value out of
@@ -965,7 +971,7 @@ impl RobotConfig {
             }
         }
         if let Some(h) = c.physics.particle_floor_mm {
-            let lowest = (c.boundary.low_layers as f64 + 0.5) * dx;
+            let lowest = c.grid_floor_reach_mm();
             if !(h.is_finite() && h >= lowest && h <= r.origin_mm[2]) {
                 return bad(
                     "physics.particle_floor_mm",

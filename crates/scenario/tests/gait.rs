@@ -248,3 +248,33 @@ fn bad_gait_and_robust_keys_are_refused_with_the_key_and_what_is_allowed() {
     let e = err(&["fitness.robust.aggregate=\"median\""]);
     assert!(e.contains("median"), "{e}");
 }
+
+/// Regression test: the floor-contact rule measures from the floor on the particles where it is
+/// set. With the plane at 0.5 mm the walker rests 0.2 mm above where the grid floor would be
+/// (0.25 mm + the 0.05 mm gap), and would be stopped as a jumper if the rule measured from there.
+#[test]
+fn floor_contact_is_judged_at_the_particle_floors_plane() {
+    let walker = run(
+        0.2,
+        &[
+            "fitness.gait.floor_contact=true",
+            "physics.particle_floor_mm=0.5",
+        ],
+    );
+    assert_eq!(
+        walker.termination.name(),
+        "completed",
+        "{:?}",
+        walker.termination
+    );
+    assert_eq!(walker.gait.cycle_lowest_mm.len(), 2, "{:?}", walker.gait);
+    assert!(
+        walker
+            .gait
+            .cycle_lowest_mm
+            .iter()
+            .all(|&z| (0.5..0.55).contains(&z)),
+        "{:?}",
+        walker.gait
+    );
+}
