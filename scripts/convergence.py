@@ -247,7 +247,7 @@ def simulate(p):
     while subprocess.run(["pgrep", "-f", f"convergence-scratch/{os.path.basename(out_dir)}$"],
                          stdout=subprocess.DEVNULL).returncode == 0:
         time.sleep(10)
-    s = simulate_once(args + ["-q"], out_dir, nice=True)
+    s = simulate_once(args + ["-q", "--threads", "1"], out_dir, nice=True)  # the jobs share the cores
     header, data = read_trajectory(os.path.join(out_dir, "trajectory.csv"))
     rise_um, _ = central_rise(header, data)
     if p["design"] == "human" and p["dim"] == 2 and p["duration_s"] > 1.0:

@@ -249,7 +249,7 @@ def simulate(p):
     layers, dim, rows, duration, shift, strain, plane, floor = extras(p)
     args = command(d, dx, dt, tau, layers, dim, rows, duration, shift, strain, plane, floor)
     out = os.path.join(SCRATCH, key(p))
-    s = simulate_once([BIN] + args[1:] + ["-q"], out, nice=True)
+    s = simulate_once([BIN] + args[1:] + ["-q", "--threads", "1"], out, nice=True)  # the jobs share the cores
     header, data = read_trajectory(os.path.join(out, "trajectory.csv"))
     rise, _ = central_rise(header, data)
     strides = cycle_strides(header, data, duration)

@@ -144,9 +144,10 @@ struct SimulateArgs {
     /// Write field.csv and the field plot.
     #[arg(long)]
     field_plot: bool,
-    /// Threads of the simulation (default 1; results are identical for every value, 2+ pays in 3D).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=256))]
-    threads: u64,
+    /// Threads of the simulation (default: one per core up to 4 in 3D, 1 in 2D; results are
+    /// identical for every value).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=256))]
+    threads: Option<u64>,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -293,7 +294,7 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         eprintln!("the design file sets {}", plan.design_sets.join(", "));
     }
     let scenario = &plan.scenario;
-    let opts = plan.options(&a.out, a.field_plot, a.threads as usize);
+    let opts = plan.options(&a.out, a.field_plot, a.threads.map(|t| t as usize));
     let pb = bar(
         scenario.total_steps(),
         a.quiet,

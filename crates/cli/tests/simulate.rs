@@ -150,8 +150,11 @@ fn default_walker_3d() {
     let sum = check_summary(&out, 0.001);
     assert_eq!(sum["dim"], 3);
     let traj = check_trajectory(&out, 3, 9);
+    // The thesis walker is centred on a mirror plane of the grid, so a 3D run simulates half of
+    // its 8 640 lattice particles and reports the whole body, its centre on the plane.
+    assert_eq!(sum["particles"], 4320);
     let x0 = traj.f64s("seg4_x_mm")[0];
-    assert!((3.0027..4.5027).contains(&x0), "initial centre x {x0}");
+    assert!((x0 - 3.75).abs() < 1e-9, "initial centre x {x0}");
 }
 
 #[test]

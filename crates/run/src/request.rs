@@ -159,8 +159,9 @@ impl SimulateRequest {
 
 impl SimulationPlan {
     /// The options of a simulation that writes its files into `out` (the field plot with
-    /// `field_plot`), stepped on `threads` threads.
-    pub fn options(&self, out: &Path, field_plot: bool, threads: usize) -> SimulateOptions {
+    /// `field_plot`), stepped on `threads` threads (None: [`default_threads`]).
+    pub fn options(&self, out: &Path, field_plot: bool, threads: Option<usize>) -> SimulateOptions {
+        let threads = threads.unwrap_or_else(|| default_threads(self.scenario.config.dim));
         SimulateOptions {
             out: out.to_path_buf(),
             animation_every: self.animation_every,
@@ -169,6 +170,23 @@ impl SimulationPlan {
             design_label: self.design_label.clone(),
             threads,
         }
+    }
+}
+
+/// The most threads a lone simulation takes by default.
+pub const MAX_DEFAULT_THREADS: usize = 4;
+
+/// Threads of a lone simulation (`simulate` without `--threads`): in 3D one per core, at most
+/// [`MAX_DEFAULT_THREADS`], since a 3D step is long enough for its phases to be shared (the
+/// walker's half strip: 1.4x on two cores, docs/performance.md); in 2D one, whose ~10 µs steps
+/// lose more to the hand-offs than they gain. Results are the same for any count.
+pub fn default_threads(dim: usize) -> usize {
+    if dim == 3 {
+        std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(MAX_DEFAULT_THREADS)
+    } else {
+        1
     }
 }
 
@@ -362,6 +380,13 @@ impl StudyRequest {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_lone_3d_simulation_takes_the_cores_and_a_2d_one_takes_one() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        assert_eq!(default_threads(2), 1);
+        assert_eq!(default_threads(3), cores.clamp(1, MAX_DEFAULT_THREADS));
+    }
 
     #[test]
     fn frame_intervals_round_to_whole_steps_of_at_least_one() {

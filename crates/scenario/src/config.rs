@@ -287,8 +287,11 @@ pub struct RobotConfig {
     /// Number of equal segments along +y; segment 0 is at the back. Default 9.
     #[serde(default = "d_segments")]
     pub segments: usize,
-    /// Lower corner (x, y, z) of the robot's box, mm. Default (3.0027, 3.8552, 1.7409): about
-    /// 1.7 mm above the floor, so the robot falls for the first ~30 ms.
+    /// Lower corner (x, y, z) of the robot's box, mm. Default (3.0, 3.8552, 1.7409): about
+    /// 1.7 mm above the floor, so the robot falls for the first ~30 ms, and its centre across the
+    /// width on x = 3.75 mm, half-way between two node planes, so that a 3D model can simulate
+    /// half of it against the mirror plane there (`domain.mirror_x`). The published code placed it
+    /// 2.7 µm further along x (3.0027), which the `thesis-code` preset keeps.
     #[serde(default = "d_origin")]
     pub origin_mm: [f64; 3],
     /// Remanent flux density |B_r| in T that a magnetization of length 1 stands for. Default 0.0778.
@@ -322,7 +325,7 @@ fn d_segments() -> usize {
     9
 }
 fn d_origin() -> [f64; 3] {
-    [3.0027, 3.8552, 1.7409]
+    [3.0, 3.8552, 1.7409]
 }
 fn d_remanence() -> f64 {
     0.0778

@@ -59,7 +59,8 @@ pub const PRESETS: [&str; 3] = ["thesis", "thesis-code", "accurate"];
 ///
 /// `thesis` is the built-in default (the thesis text: smooth field, central-segment height rule,
 /// lattice sampling); `thesis-code` is the published code (staircase field with a 20-step hold,
-/// random particles at 10¹³ per m³, the all-segment absolute height rule). `accurate` is the
+/// random particles at 10¹³ per m³, the all-segment absolute height rule, the strip where the code
+/// placed it: 2.7 µm off the mirror plane the other presets are centred on). `accurate` is the
 /// `thesis` walker with a floor whose grip does not grow with the number of steps (Coulomb
 /// friction, μ = 1, instead of the stick rule) and that acts on the particles at 0.3 mm rather
 /// than on the grid nodes (the same contact at every dx and wherever the body sits on the grid),
@@ -79,6 +80,8 @@ per_cell = 10.0
 [fitness.height_rule]
 rule = "all-absolute"
 max_z_mm = 1.840
+[robot]
+origin_mm = [3.0027, 3.8552, 1.7409]
 "#
         }
         "accurate" => {

@@ -369,7 +369,7 @@ fn simulate(
                     crate::simulate::simulate(
                         &plan.scenario,
                         &plan.magnetization,
-                        &plan.options(out, false, 1),
+                        &plan.options(out, false, Some(1)),
                         cancel,
                         &mut |_, _| {},
                         &mut |_, _, _| {},
