@@ -291,6 +291,8 @@ fn simulate<'py>(
     let s = &plan.scenario;
     let m = &magnetization;
     let c = &cancel;
+    // One robot, as `magevo simulate`: a 3D model on the cores, a 2D one on one thread.
+    let threads = magevo_run::request::default_threads(s.config.dim);
     let result = interruptible(py, &cancel, move || -> Result<_, RunError> {
         match out {
             Some(out) => {
@@ -300,7 +302,7 @@ fn simulate<'py>(
                     vtk_every,
                     field_plot,
                     design_label: design_label.clone(),
-                    threads: 1,
+                    threads,
                 };
                 let r = magevo_run::simulate::simulate(
                     s,
@@ -325,7 +327,11 @@ fn simulate<'py>(
                     wall_timeout: None,
                     cancel: Some(c),
                 };
-                let o = s.simulate(m, limits, &mut NoObserver)?;
+                let engine = magevo_scenario::EngineOptions {
+                    threads,
+                    ..Default::default()
+                };
+                let o = s.simulate_on(m, limits, &mut NoObserver, engine)?;
                 let samplings = magevo_run::simulate::score_samplings(s, m, &o, c);
                 let summary =
                     magevo_run::simulate::summary_json(s, m, &o, samplings.as_ref(), &design_label);
