@@ -154,3 +154,125 @@ fn sliding_block_table() {
         }
     }
 }
+
+/// The walker's damping, 1/s (the grid update's velocity damping).
+const WALKER_DAMPING: f64 = 180.0;
+
+/// The block of [`slide`], settled on a floor on the particles 0.3 mm up and then driven along it
+/// for `duration` s by a tangential body force `load(t)·μ·g`, t from the end of the settling,
+/// held over each 0.5 ms, with the walker's damping γ: its mean displacement, and that of a rigid
+/// block under Coulomb's law, the same force and damping (1 µs steps: it slides with
+/// v' = f − μ·g·sign(v) − γ·v, sticks where |f| ≤ μ·g at rest, and kinetic friction stops it
+/// rather than reversing it), in m.
+fn driven(dx: f64, cfl: f64, mu: f64, duration: f64, load: impl Fn(f64) -> f64) -> (f64, f64) {
+    let g = 9.81;
+    let material = walker_material();
+    let c = timestep::wave_speed::<2>(&material, 1860.0);
+    let dt = cfl * dx / c;
+    // A long domain, so that the walls never come within reach of the sliding block.
+    let mut params = quiet_params::<2>(dx, (8e-3 / dx).round() as usize, dt);
+    params.gravity = vec![0.0, -g];
+    params.damping = WALKER_DAMPING;
+    params.boundary = Boundary {
+        floor: WallRule::Friction { mu },
+        ..Boundary::default()
+    };
+    let floor = 3e-4;
+    params.particle_floor = Some(floor);
+    let mut ps = ParticleSet::<2>::new();
+    push_block(
+        &mut ps,
+        &BlockSpec {
+            lo: [3.5e-3, floor],
+            size: [1e-3, 0.185e-3],
+            spacing: dx / 4.0,
+            density: 1860.0,
+            remanence: [0.0, 0.0],
+            material: 0,
+            group: 0,
+        },
+    );
+    let mut sim = Simulation::new(params, vec![material], ps).unwrap();
+    let zero = Vector::<2>::zeros();
+    while sim.time() < 0.02 {
+        sim.step(&zero).unwrap();
+    }
+    let (start, hold) = (sim.time(), 5e-4);
+    let y0 = sim.particles().mean_position(|_| true).unwrap()[0];
+    let (mut x, mut v, h) = (0.0f64, 0.0f64, 1e-6);
+    let mut t = 0.0;
+    while t < duration - 1e-12 {
+        let f = load(t) * mu * g;
+        let mut snap = sim.snapshot();
+        snap.params.gravity = vec![f, -g];
+        sim = Simulation::from_snapshot(snap).unwrap();
+        while sim.time() < start + t + hold - 1e-12 {
+            sim.step(&zero).unwrap();
+        }
+        for _ in 0..(hold / h).round() as usize {
+            let sliding = v != 0.0;
+            let a = if sliding {
+                f - mu * g * v.signum() - WALKER_DAMPING * v
+            } else if f.abs() > mu * g {
+                f - mu * g * f.signum()
+            } else {
+                0.0
+            };
+            let mut v1 = v + a * h;
+            if sliding && v1 * v <= 0.0 && f.abs() <= mu * g {
+                v1 = 0.0;
+            }
+            x += 0.5 * (v + v1) * h;
+            v = v1;
+        }
+        t += hold;
+    }
+    let y1 = sim.particles().mean_position(|_| true).unwrap()[0];
+    (y1 - y0, x)
+}
+
+/// Past its friction limit (a tangential force of 1.2·μ·g, μ = 1 as in `accurate`), the block on
+/// the particle floor slides as a rigid Coulomb block within 2% at dx = 0.1 mm for a step from
+/// CFL 0.063 to 0.25 (measured +0.65%, +0.90%, +1.39% at 0.063, 0.126, 0.252): at `accurate`'s dx
+/// the contact's friction does not depend on the step, so the walker's step dependence there
+/// (docs/validation.md, "The floor's reach") comes from elsewhere.
+#[test]
+fn driven_past_its_friction_limit_the_block_slides_as_coulomb_says_for_any_step() {
+    let mut errs = Vec::new();
+    for cfl in [0.063, 0.126, 0.252] {
+        let (d, want) = driven(1e-4, cfl, 1.0, 0.02, |_| 1.2);
+        errs.push((cfl, d / want - 1.0));
+    }
+    println!("driven block, dx 0.1 mm: (CFL, error) {errs:?}");
+    for (cfl, e) in errs {
+        assert!(e.abs() < 0.02, "CFL {cfl}: {:+.2}%", 100.0 * e);
+    }
+}
+
+/// The same at dx 0.1 and 0.05 mm and four steps, and through stick and slip: the force
+/// 1.5·μ·g·sin(2π·10 Hz·t) over 0.1 s, a field cycle of the walker (the block slides about 2 mm one
+/// way and back, and sticks in between; what is left is the difference). By hand:
+///
+///     cargo test -p magevo-mpm --release --test friction_slide -- --ignored --nocapture driven_block_table
+#[test]
+#[ignore = "diagnostic table"]
+fn driven_block_table() {
+    let wave = |t: f64| 1.5 * (2.0 * std::f64::consts::PI * 10.0 * t).sin();
+    for dx in [1e-4, 5e-5] {
+        for cfl in [0.252, 0.126, 0.063, 0.0315] {
+            let (d, want) = driven(dx, cfl, 1.0, 0.02, |_| 1.2);
+            let (dw, wantw) = driven(dx, cfl, 1.0, 0.1, wave);
+            println!(
+                "dx {:.2} mm, CFL {cfl}: 1.2 mu g for 20 ms: {:.2} um, rigid {:.2} um ({:+.1}%); the \
+                 cycle: {:.2} um, rigid {:.2} um ({:+.2} um)",
+                dx * 1e3,
+                d * 1e6,
+                want * 1e6,
+                100.0 * (d / want - 1.0),
+                dw * 1e6,
+                wantw * 1e6,
+                (dw - wantw) * 1e6
+            );
+        }
+    }
+}
