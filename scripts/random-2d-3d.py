@@ -33,6 +33,7 @@ MODELS = {"2d": ["--dim", "2"], "3d": ["--dim", "3", "--set", "domain.mirror_x=o
 
 
 def simulate(a, design, model, out):
+    # One thread each: --jobs simulations share the cores.
     args = [a.magevo, "simulate", "-q", "--threads", "1", "--preset", a.preset, "--design", ",".join(repr(v) for v in design)]
     args += MODELS[model]
     if a.duration is not None:
