@@ -912,13 +912,25 @@ fn particle_momenta_body<const D: usize>(
         let mut g = lanes::splat(0.0);
         let mut k = lanes::splat(0.0);
         let mut neo = true;
-        for l in 0..WIDTH {
-            match &materials[mat[idx[l]] as usize] {
+        // A body is mostly one material: look it up once for the batch where every lane shares it.
+        let first_material = mat[idx[0]];
+        if idx.iter().all(|&i| mat[i] == first_material) {
+            match &materials[first_material as usize] {
                 Material::NeoHookean(m) => {
-                    g[l] = m.shear_modulus as Real;
-                    k[l] = m.bulk_modulus as Real;
+                    g = lanes::splat(m.shear_modulus as Real);
+                    k = lanes::splat(m.bulk_modulus as Real);
                 }
                 _ => neo = false,
+            }
+        } else {
+            for l in 0..WIDTH {
+                match &materials[mat[idx[l]] as usize] {
+                    Material::NeoHookean(m) => {
+                        g[l] = m.shear_modulus as Real;
+                        k[l] = m.bulk_modulus as Real;
+                    }
+                    _ => neo = false,
+                }
             }
         }
         let zero = lanes::splat(0.0);
