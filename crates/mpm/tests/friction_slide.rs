@@ -10,17 +10,24 @@ mod common;
 use common::*;
 use magevo_mpm::*;
 
-/// (sliding distance, m; the block's lowest particle's height above the floor at rest, m; the
-/// analytic distance v0²/(2μg), m) for a block of the walker's thickness at grid spacing `dx`,
-/// on the grid floor or, given its height in m, on a floor on the particles (the block's lowest
-/// particles' height is then measured from that plane).
-fn slide(dx: f64, cfl: f64, mu: f64, v0: f64, particle_floor: Option<f64>) -> (f64, f64, f64) {
-    let g = 9.81;
+/// A 1 × 0.185 mm block of the walker's elastomer (4 particles per cell per axis) with its lower
+/// left corner at (`x0`, the floor), on the friction floor μ (on the grid or, given its height in
+/// m, on the particles) at grid spacing `dx` and step `cfl`·dx/c, in a domain `length` m wide with
+/// velocity damping `damping` (1/s), settled under gravity for 20 ms.
+fn settled_block(
+    dx: f64,
+    cfl: f64,
+    mu: f64,
+    particle_floor: Option<f64>,
+    (length, x0): (f64, f64),
+    damping: f64,
+) -> Simulation<2> {
     let material = walker_material();
     let c = timestep::wave_speed::<2>(&material, 1860.0);
     let dt = cfl * dx / c;
-    let mut params = quiet_params::<2>(dx, (3e-3 / dx).round() as usize, dt);
-    params.gravity = vec![0.0, -g];
+    let mut params = quiet_params::<2>(dx, (length / dx).round() as usize, dt);
+    params.gravity = vec![0.0, -9.81];
+    params.damping = damping;
     params.boundary = Boundary {
         floor: WallRule::Friction { mu },
         ..Boundary::default()
@@ -30,7 +37,7 @@ fn slide(dx: f64, cfl: f64, mu: f64, v0: f64, particle_floor: Option<f64>) -> (f
     push_block(
         &mut ps,
         &BlockSpec {
-            lo: [1e-3, particle_floor.unwrap_or(2.0 * dx)],
+            lo: [x0, particle_floor.unwrap_or(2.0 * dx)],
             size: [1e-3, 0.185e-3],
             spacing: dx / 4.0,
             density: 1860.0,
@@ -41,10 +48,21 @@ fn slide(dx: f64, cfl: f64, mu: f64, v0: f64, particle_floor: Option<f64>) -> (f
     );
     let mut sim = Simulation::new(params, vec![material], ps).unwrap();
     let zero = Vector::<2>::zeros();
-    // Settle for 20 ms, then push the whole block along the floor.
     while sim.time() < 0.02 {
         sim.step(&zero).unwrap();
     }
+    sim
+}
+
+/// (sliding distance, m; the block's lowest particle's height above the floor at rest, m; the
+/// analytic distance v0²/(2μg), m) for a block of the walker's thickness at grid spacing `dx`,
+/// on the grid floor or, given its height in m, on a floor on the particles (the block's lowest
+/// particles' height is then measured from that plane).
+fn slide(dx: f64, cfl: f64, mu: f64, v0: f64, particle_floor: Option<f64>) -> (f64, f64, f64) {
+    let g = 9.81;
+    let zero = Vector::<2>::zeros();
+    // Settled, then the whole block pushed along the floor.
+    let sim = settled_block(dx, cfl, mu, particle_floor, (3e-3, 1e-3), 0.0);
     let rest = sim
         .particles()
         .x
@@ -166,37 +184,9 @@ const WALKER_DAMPING: f64 = 180.0;
 /// rather than reversing it), in m.
 fn driven(dx: f64, cfl: f64, mu: f64, duration: f64, load: impl Fn(f64) -> f64) -> (f64, f64) {
     let g = 9.81;
-    let material = walker_material();
-    let c = timestep::wave_speed::<2>(&material, 1860.0);
-    let dt = cfl * dx / c;
-    // A long domain, so that the walls never come within reach of the sliding block.
-    let mut params = quiet_params::<2>(dx, (8e-3 / dx).round() as usize, dt);
-    params.gravity = vec![0.0, -g];
-    params.damping = WALKER_DAMPING;
-    params.boundary = Boundary {
-        floor: WallRule::Friction { mu },
-        ..Boundary::default()
-    };
-    let floor = 3e-4;
-    params.particle_floor = Some(floor);
-    let mut ps = ParticleSet::<2>::new();
-    push_block(
-        &mut ps,
-        &BlockSpec {
-            lo: [3.5e-3, floor],
-            size: [1e-3, 0.185e-3],
-            spacing: dx / 4.0,
-            density: 1860.0,
-            remanence: [0.0, 0.0],
-            material: 0,
-            group: 0,
-        },
-    );
-    let mut sim = Simulation::new(params, vec![material], ps).unwrap();
     let zero = Vector::<2>::zeros();
-    while sim.time() < 0.02 {
-        sim.step(&zero).unwrap();
-    }
+    // A long domain, so that the walls never come within reach of the sliding block.
+    let mut sim = settled_block(dx, cfl, mu, Some(3e-4), (8e-3, 3.5e-3), WALKER_DAMPING);
     let (start, hold) = (sim.time(), 5e-4);
     let y0 = sim.particles().mean_position(|_| true).unwrap()[0];
     let (mut x, mut v, h) = (0.0f64, 0.0f64, 1e-6);
@@ -250,8 +240,8 @@ fn driven_past_its_friction_limit_the_block_slides_as_coulomb_says_for_any_step(
 }
 
 /// The same at dx 0.1 and 0.05 mm and four steps, and through stick and slip: the force
-/// 1.5·μ·g·sin(2π·10 Hz·t) over 0.1 s, a field cycle of the walker (the block slides about 2 mm one
-/// way and back, and sticks in between; what is left is the difference). By hand:
+/// 1.5·μ·g·sin(2π·10 Hz·t) over 0.1 s, a field cycle of the walker (the block slides one way and
+/// back, the rigid block 0.44 mm each way, and sticks in between; what is left is the difference). By hand:
 ///
 ///     cargo test -p magevo-mpm --release --test friction_slide -- --ignored --nocapture driven_block_table
 #[test]
