@@ -332,7 +332,7 @@ fn simulate<'py>(
                     ..Default::default()
                 };
                 let o = s.simulate_on(m, limits, &mut NoObserver, engine)?;
-                let samplings = magevo_run::simulate::score_samplings(s, m, &o, c);
+                let samplings = magevo_run::simulate::score_samplings(s, m, &o, c, threads);
                 let summary =
                     magevo_run::simulate::summary_json(s, m, &o, samplings.as_ref(), &design_label);
                 Ok((summary, o.trajectory, Vec::new(), Vec::new()))

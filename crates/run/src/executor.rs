@@ -22,6 +22,12 @@ pub trait Executor {
     ) -> Vec<Evaluation>;
     /// Number of evaluations that run at once.
     fn workers(&self) -> usize;
+    /// Threads each of a batch of `jobs` 3D simulations may take, so that a batch smaller than
+    /// the workers still uses them (a `verify` of one design). 1 unless the executor knows its
+    /// workers are this machine's cores.
+    fn threads_per_simulation(&self, _jobs: usize) -> usize {
+        1
+    }
 }
 
 /// Evaluations on a local thread pool, one simulation per thread.
@@ -99,5 +105,28 @@ impl Executor for LocalExecutor {
     }
     fn workers(&self) -> usize {
         self.pool.current_num_threads()
+    }
+    /// The workers shared among the jobs, at most
+    /// [`crate::request::MAX_DEFAULT_THREADS`] each: the local pool's workers are this
+    /// machine's threads.
+    fn threads_per_simulation(&self, jobs: usize) -> usize {
+        (self.workers() / jobs.max(1)).clamp(1, crate::request::MAX_DEFAULT_THREADS)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_batch_smaller_than_the_pool_shares_its_workers_out() {
+        let pool = LocalExecutor::new(8).unwrap();
+        let shares: Vec<usize> = [1, 2, 3, 8, 20]
+            .iter()
+            .map(|&jobs| pool.threads_per_simulation(jobs))
+            .collect();
+        // At most MAX_DEFAULT_THREADS each, at least one.
+        assert_eq!(shares, [4, 4, 2, 1, 1]);
+        assert_eq!(LocalExecutor::new(2).unwrap().threads_per_simulation(2), 1);
     }
 }

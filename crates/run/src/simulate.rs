@@ -60,22 +60,23 @@ pub struct SamplingScores {
 }
 
 /// Scores the design of `outcome` (sampling 0 of `scenario`) over the scenario's other particle
-/// samplings; None when it has one.
+/// samplings, each on `threads` threads; None when it has one.
 pub fn score_samplings(
     scenario: &Scenario,
     magnetization: &[[f64; 2]],
     outcome: &Outcome,
     cancel: &AtomicBool,
+    threads: usize,
 ) -> Option<SamplingScores> {
     let samplings = scenario.config.fitness.samplings;
     if samplings <= 1 {
         return None;
     }
     let mut evals = vec![Evaluation::from_outcome(outcome.clone(), outcome.wall_s)];
-    evals.extend(
-        (1..samplings)
-            .map(|k| simulate_sampling(scenario, k, magnetization, Duration::MAX, cancel)),
-    );
+    evals
+        .extend((1..samplings).map(|k| {
+            simulate_sampling(scenario, k, magnetization, Duration::MAX, cancel, threads)
+        }));
     let reasons = evals.iter().map(|e| e.reason.clone()).collect();
     let combined = combine_samplings(evals, 0.0);
     Some(SamplingScores {
@@ -209,7 +210,8 @@ pub fn simulate(
     let p = out.join(magevo_format::SCENARIO_RESOLVED_FILE);
     atomic_write(&p, scenario.to_toml().as_bytes()).map_err(RunError::io(&p))?;
     files.push(p);
-    let samplings = score_samplings(scenario, magnetization, &outcome, cancel);
+    let threads = opts.threads.max(1);
+    let samplings = score_samplings(scenario, magnetization, &outcome, cancel, threads);
     let summary = summary_json(
         scenario,
         magnetization,
@@ -224,7 +226,7 @@ pub fn simulate(
         .fitness
         .robust
         .enabled()
-        .then(|| simulate_robust(scenario, magnetization, Duration::MAX, cancel));
+        .then(|| simulate_robust(scenario, magnetization, Duration::MAX, cancel, threads));
     let summary = with_robust(summary, scenario, robust.as_ref());
     let p = out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).expect("summary serializes") + "\n";

@@ -119,7 +119,14 @@ pub fn verify_runs(
     let (jobs, human_job) = batch(&runs, &scenarios);
     let indices: Vec<Vec<f64>> = (0..jobs.len()).map(|i| vec![i as f64]).collect();
     progress.total.store(jobs.len(), Ordering::Relaxed);
-    let problem = SimulationList::new(scenarios.list, jobs);
+    // A batch smaller than the workers shares them out: each 3D simulation on several threads.
+    let all_3d = scenarios.list.iter().all(|(s, _)| s.config.dim == 3);
+    let threads = if all_3d {
+        executor.threads_per_simulation(jobs.len())
+    } else {
+        1
+    };
+    let problem = SimulationList::new(scenarios.list, jobs).with_threads(threads);
     let results = executor.evaluate(&problem, &indices, &progress.cancel, &progress.done);
     if progress.cancel.load(Ordering::SeqCst) {
         return Err(RunError::Other(

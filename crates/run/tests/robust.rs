@@ -17,7 +17,7 @@ fn walker(sets: &[&str]) -> Scenario {
 }
 
 fn score(s: &Scenario, m: &[[f64; 2]]) -> Evaluation {
-    simulate_magnetization(s, m, Duration::from_secs(600), &AtomicBool::new(false))
+    simulate_magnetization(s, m, Duration::from_secs(600), &AtomicBool::new(false), 1)
 }
 
 const ROBUST: [&str; 5] = [

@@ -16,7 +16,7 @@ fn walker(preset: &str, sets: &[&str]) -> Scenario {
 
 fn score(s: &Scenario) -> Evaluation {
     let cancel = AtomicBool::new(false);
-    simulate_magnetization(s, &human_design(), Duration::from_secs(600), &cancel)
+    simulate_magnetization(s, &human_design(), Duration::from_secs(600), &cancel, 1)
 }
 
 #[test]

@@ -36,6 +36,9 @@ pub enum ProblemDescription {
         scenarios: Vec<(String, f64)>,
         /// (index into `scenarios`, per-segment magnetization) per job.
         jobs: Vec<(usize, Vec<[f64; 2]>)>,
+        /// Threads of each simulation (results are the same for any count); 1 if absent.
+        #[serde(default = "one_thread")]
+        threads: usize,
     },
     /// A multi-fidelity run's batch ([`super::multi_fidelity::FidelityBatch`]): a candidate's
     /// leading gene picks the problem, the rest is the design.
@@ -63,4 +66,8 @@ impl ProblemDescription {
         serde_json::from_str(text)
             .map_err(|e| RunError::Other(format!("not a problem description: {e}")))
     }
+}
+
+fn one_thread() -> usize {
+    1
 }

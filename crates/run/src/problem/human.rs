@@ -40,7 +40,7 @@ impl Problem for HumanReference {
         true
     }
     fn evaluate(&self, _x: &[f64], cancel: &AtomicBool) -> Evaluation {
-        simulate_magnetization(&self.scenario, &human_design(), self.timeout, cancel)
+        simulate_magnetization(&self.scenario, &human_design(), self.timeout, cancel, 1)
     }
     fn describe(&self) -> Option<ProblemDescription> {
         Some(ProblemDescription::Human {

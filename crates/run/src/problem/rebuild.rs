@@ -44,7 +44,11 @@ impl ProblemDescription {
                 scenario: scenario_from_toml(scenario)?,
                 timeout: timeout(*timeout_s)?,
             }),
-            Self::Simulations { scenarios, jobs } => {
+            Self::Simulations {
+                scenarios,
+                jobs,
+                threads,
+            } => {
                 let scenarios = scenarios
                     .iter()
                     .map(|(s, t)| Ok((scenario_from_toml(s)?, timeout(*t)?)))
@@ -55,7 +59,7 @@ impl ProblemDescription {
                         scenarios.len()
                     )));
                 }
-                Box::new(SimulationList::new(scenarios, jobs.clone()))
+                Box::new(SimulationList::new(scenarios, jobs.clone()).with_threads(*threads))
             }
             Self::MultiFidelity { low, high } => Box::new(OwnedFidelityBatch {
                 low: low.build()?,
@@ -91,7 +95,8 @@ mod tests {
         let list = SimulationList::new(
             vec![(scenario, Duration::from_secs(60))],
             vec![(0, vec![[0.5, -0.5]; 9])],
-        );
+        )
+        .with_threads(2);
         let sphere = TestFunctionProblem::new("sphere:3").unwrap();
         let mut x: Vec<f64> = (0..18).map(|i| (i as f64 * 0.37).sin()).collect();
         x.push(0.3);
@@ -117,6 +122,7 @@ mod tests {
         let bad = ProblemDescription::Simulations {
             scenarios: vec![],
             jobs: vec![(0, vec![])],
+            threads: 1,
         };
         assert!(bad.build().is_err());
     }

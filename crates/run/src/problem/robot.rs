@@ -7,7 +7,7 @@ use super::description::ProblemDescription;
 use super::evaluation::Evaluation;
 use magevo_evolve::Bounds;
 use magevo_scenario::robust::{self, Aggregate};
-use magevo_scenario::{DesignSpace, NoObserver, RunLimits, Scenario};
+use magevo_scenario::{DesignSpace, EngineOptions, NoObserver, RunLimits, Scenario};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
@@ -25,7 +25,7 @@ pub struct RobotProblem {
 impl RobotProblem {
     /// Simulates one magnetization in the problem's own scenario (the human reference).
     pub fn simulate_design(&self, magnetization: &[[f64; 2]], cancel: &AtomicBool) -> Evaluation {
-        simulate_magnetization(&self.scenario, magnetization, self.timeout, cancel)
+        simulate_magnetization(&self.scenario, magnetization, self.timeout, cancel, 1)
     }
 }
 
@@ -39,19 +39,20 @@ pub fn simulate_magnetization(
     magnetization: &[[f64; 2]],
     timeout: Duration,
     cancel: &AtomicBool,
+    threads: usize,
 ) -> Evaluation {
     if scenario.config.fitness.robust.enabled() {
-        return simulate_robust(scenario, magnetization, timeout, cancel);
+        return simulate_robust(scenario, magnetization, timeout, cancel, threads);
     }
     let samplings = scenario.config.fitness.samplings;
     if samplings <= 1 {
-        return simulate_one(scenario, magnetization, timeout, cancel);
+        return simulate_one(scenario, magnetization, timeout, cancel, threads);
     }
     let start = Instant::now();
     let mut evals = Vec::with_capacity(samplings as usize);
     for k in 0..samplings {
         let left = timeout.saturating_sub(start.elapsed());
-        let mut e = simulate_sampling(scenario, k, magnetization, left, cancel);
+        let mut e = simulate_sampling(scenario, k, magnetization, left, cancel, threads);
         // A cancelled or timed-out sampling ends the evaluation: the rest could not count.
         if matches!(e.reason.as_str(), "cancelled" | "timeout") {
             e.wall_s = start.elapsed().as_secs_f64();
@@ -71,6 +72,7 @@ pub fn simulate_robust(
     magnetization: &[[f64; 2]],
     timeout: Duration,
     cancel: &AtomicBool,
+    threads: usize,
 ) -> Evaluation {
     let start = Instant::now();
     let robust = &scenario.config.fitness.robust;
@@ -81,7 +83,9 @@ pub fn simulate_robust(
     for (k, p) in draws.iter().enumerate() {
         let left = timeout.saturating_sub(start.elapsed());
         let mut e = match p.scenario(scenario, k) {
-            Ok(s) => simulate_magnetization(&s, &p.magnetization(magnetization), left, cancel),
+            Ok(s) => {
+                simulate_magnetization(&s, &p.magnetization(magnetization), left, cancel, threads)
+            }
             Err(e) => set_up_failure(scenario, e.to_string(), Instant::now()),
         };
         if let Some(err) = e.error.take() {
@@ -146,10 +150,11 @@ pub fn simulate_sampling(
     magnetization: &[[f64; 2]],
     timeout: Duration,
     cancel: &AtomicBool,
+    threads: usize,
 ) -> Evaluation {
     let samplings = scenario.config.fitness.samplings;
     let mut e = match scenario.sampling_variant(k) {
-        Ok(v) => simulate_one(&v, magnetization, timeout, cancel),
+        Ok(v) => simulate_one(&v, magnetization, timeout, cancel, threads),
         Err(e) => set_up_failure(scenario, e.to_string(), Instant::now()),
     };
     if let Some(err) = e.error.take() {
@@ -196,13 +201,18 @@ fn simulate_one(
     magnetization: &[[f64; 2]],
     timeout: Duration,
     cancel: &AtomicBool,
+    threads: usize,
 ) -> Evaluation {
     let start = Instant::now();
     let limits = RunLimits {
         wall_timeout: Some(timeout),
         cancel: Some(cancel),
     };
-    match scenario.simulate(magnetization, limits, &mut NoObserver) {
+    let engine = EngineOptions {
+        threads,
+        ..Default::default()
+    };
+    match scenario.simulate_on(magnetization, limits, &mut NoObserver, engine) {
         Ok(o) => Evaluation::from_outcome(o, start.elapsed().as_secs_f64()),
         Err(e) => set_up_failure(scenario, e.to_string(), start),
     }
@@ -281,7 +291,7 @@ impl Problem for RobotProblem {
             .scenario
             .with_reals(&design.settings, "the candidate's searched keys")
         {
-            Ok(s) => simulate_magnetization(&s, &design.magnetization, self.timeout, cancel),
+            Ok(s) => simulate_magnetization(&s, &design.magnetization, self.timeout, cancel, 1),
             Err(e) => set_up_failure(&self.scenario, e.to_string(), start),
         }
     }

@@ -14,12 +14,24 @@ use std::time::Duration;
 pub struct SimulationList {
     scenarios: Vec<(Scenario, Duration)>,
     jobs: Vec<(usize, Vec<[f64; 2]>)>,
+    threads: usize,
 }
 
 impl SimulationList {
-    /// Every job's scenario index must be in `scenarios`.
+    /// Every job's scenario index must be in `scenarios`. Each simulation runs on one thread.
     pub fn new(scenarios: Vec<(Scenario, Duration)>, jobs: Vec<(usize, Vec<[f64; 2]>)>) -> Self {
-        Self { scenarios, jobs }
+        Self {
+            scenarios,
+            jobs,
+            threads: 1,
+        }
+    }
+
+    /// Each simulation on `threads` threads (at least 1), for a batch with fewer jobs than the
+    /// executor has workers; the results are the same for any count.
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        self.threads = threads.max(1);
+        self
     }
 
     /// The distinct scenarios, each with its evaluation timeout.
@@ -47,7 +59,7 @@ impl Problem for SimulationList {
             );
         };
         let (scenario, timeout) = &self.scenarios[*scenario];
-        simulate_magnetization(scenario, magnetization, *timeout, cancel)
+        simulate_magnetization(scenario, magnetization, *timeout, cancel, self.threads)
     }
     fn describe(&self) -> Option<ProblemDescription> {
         Some(ProblemDescription::Simulations {
@@ -57,6 +69,7 @@ impl Problem for SimulationList {
                 .map(|(s, t)| (s.to_toml(), t.as_secs_f64()))
                 .collect(),
             jobs: self.jobs.clone(),
+            threads: self.threads,
         })
     }
 }
