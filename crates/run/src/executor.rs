@@ -30,6 +30,11 @@ pub trait Executor {
     }
 }
 
+/// The most threads one simulation takes by default (a lone `simulate`, a small `verify` batch):
+/// two were measured to pay on the walker's half strip (docs/performance.md); more were not
+/// measured here.
+pub const MAX_DEFAULT_THREADS: usize = 4;
+
 /// Evaluations on a local thread pool, one simulation per thread.
 pub struct LocalExecutor {
     pool: rayon::ThreadPool,
@@ -106,11 +111,10 @@ impl Executor for LocalExecutor {
     fn workers(&self) -> usize {
         self.pool.current_num_threads()
     }
-    /// The workers shared among the jobs, at most
-    /// [`crate::request::MAX_DEFAULT_THREADS`] each: the local pool's workers are this
-    /// machine's threads.
+    /// The workers shared among the jobs, at most [`MAX_DEFAULT_THREADS`] each: the local pool's
+    /// workers are this machine's threads.
     fn threads_per_simulation(&self, jobs: usize) -> usize {
-        (self.workers() / jobs.max(1)).clamp(1, crate::request::MAX_DEFAULT_THREADS)
+        (self.workers() / jobs.max(1)).clamp(1, MAX_DEFAULT_THREADS)
     }
 }
 

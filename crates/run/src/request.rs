@@ -173,18 +173,16 @@ impl SimulationPlan {
     }
 }
 
-/// The most threads a lone simulation takes by default.
-pub const MAX_DEFAULT_THREADS: usize = 4;
-
 /// Threads of a lone simulation (`simulate` without `--threads`): in 3D one per core, at most
-/// [`MAX_DEFAULT_THREADS`], since a 3D step is long enough for its phases to be shared (the
-/// walker's half strip: 1.4x on two cores, docs/performance.md); in 2D one, whose ~10 µs steps
-/// lose more to the hand-offs than they gain. Results are the same for any count.
+/// [`MAX_DEFAULT_THREADS`](crate::executor::MAX_DEFAULT_THREADS), since a 3D step is long enough
+/// for its phases to be shared (the walker's half strip: 1.4x on two cores, docs/performance.md);
+/// in 2D one, whose ~10 µs steps lose more to the hand-offs than they gain. Results are the same
+/// for any count.
 pub fn default_threads(dim: usize) -> usize {
     if dim == 3 {
         std::thread::available_parallelism()
             .map_or(1, |n| n.get())
-            .min(MAX_DEFAULT_THREADS)
+            .min(crate::executor::MAX_DEFAULT_THREADS)
     } else {
         1
     }
@@ -385,7 +383,8 @@ mod tests {
     fn a_lone_3d_simulation_takes_the_cores_and_a_2d_one_takes_one() {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         assert_eq!(default_threads(2), 1);
-        assert_eq!(default_threads(3), cores.clamp(1, MAX_DEFAULT_THREADS));
+        let most = crate::executor::MAX_DEFAULT_THREADS;
+        assert_eq!(default_threads(3), cores.clamp(1, most));
     }
 
     #[test]
