@@ -13,14 +13,15 @@ use magevo_mpm::*;
 /// A 1 × 0.185 mm block of the walker's elastomer (4 particles per cell per axis) with its lower
 /// left corner at (`x0`, the floor), on the friction floor μ (on the grid or, given its height in
 /// m, on the particles) at grid spacing `dx` and step `cfl`·dx/c, in a domain `length` m wide with
-/// velocity damping `damping` (1/s), settled under gravity for 20 ms.
+/// velocity damping `damping` (1/s) and FLIP at the relaxation time `flip_time` (s; 0 is APIC),
+/// settled under gravity for 20 ms.
 fn settled_block(
     dx: f64,
     cfl: f64,
     mu: f64,
     particle_floor: Option<f64>,
     (length, x0): (f64, f64),
-    damping: f64,
+    (damping, flip_time): (f64, f64),
 ) -> Simulation<2> {
     let material = walker_material();
     let c = timestep::wave_speed::<2>(&material, 1860.0);
@@ -33,6 +34,9 @@ fn settled_block(
         ..Boundary::default()
     };
     params.particle_floor = particle_floor;
+    if flip_time > 0.0 {
+        params.flip = (-dt / flip_time).exp();
+    }
     let mut ps = ParticleSet::<2>::new();
     push_block(
         &mut ps,
@@ -62,7 +66,7 @@ fn slide(dx: f64, cfl: f64, mu: f64, v0: f64, particle_floor: Option<f64>) -> (f
     let g = 9.81;
     let zero = Vector::<2>::zeros();
     // Settled, then the whole block pushed along the floor.
-    let sim = settled_block(dx, cfl, mu, particle_floor, (3e-3, 1e-3), 0.0);
+    let sim = settled_block(dx, cfl, mu, particle_floor, (3e-3, 1e-3), (0.0, 0.0));
     let rest = sim
         .particles()
         .x
@@ -183,10 +187,29 @@ const WALKER_DAMPING: f64 = 180.0;
 /// v' = f − μ·g·sign(v) − γ·v, sticks where |f| ≤ μ·g at rest, and kinetic friction stops it
 /// rather than reversing it), in m.
 fn driven(dx: f64, cfl: f64, mu: f64, duration: f64, load: impl Fn(f64) -> f64) -> (f64, f64) {
+    driven_with(dx, cfl, mu, duration, 0.0, load)
+}
+
+/// [`driven`] with FLIP at the relaxation time `flip_time` (s; 0 is APIC).
+fn driven_with(
+    dx: f64,
+    cfl: f64,
+    mu: f64,
+    duration: f64,
+    flip_time: f64,
+    load: impl Fn(f64) -> f64,
+) -> (f64, f64) {
     let g = 9.81;
     let zero = Vector::<2>::zeros();
     // A long domain, so that the walls never come within reach of the sliding block.
-    let mut sim = settled_block(dx, cfl, mu, Some(3e-4), (8e-3, 3.5e-3), WALKER_DAMPING);
+    let mut sim = settled_block(
+        dx,
+        cfl,
+        mu,
+        Some(3e-4),
+        (8e-3, 3.5e-3),
+        (WALKER_DAMPING, flip_time),
+    );
     let (start, hold) = (sim.time(), 5e-4);
     let y0 = sim.particles().mean_position(|_| true).unwrap()[0];
     let (mut x, mut v, h) = (0.0f64, 0.0f64, 1e-6);
@@ -261,6 +284,32 @@ fn driven_block_table() {
                 100.0 * (d / want - 1.0),
                 dw * 1e6,
                 wantw * 1e6,
+                (dw - wantw) * 1e6
+            );
+        }
+    }
+}
+
+/// The driven block with FLIP at τ = 1/γ (`physics.flip_time_s` = 5.6 ms, where FLIP on the grid
+/// floor made the walker converge in the step) on the particle floor, beside APIC: the contact
+/// and FLIP do not combine yet (docs/validation.md, "FLIP meets the particle floor"). By hand:
+///
+///     cargo test -p magevo-mpm --release --test friction_slide -- --ignored --nocapture flip_block_table
+#[test]
+#[ignore = "diagnostic table"]
+fn flip_block_table() {
+    let wave = |t: f64| 1.5 * (2.0 * std::f64::consts::PI * 10.0 * t).sin();
+    for flip_time in [0.0, 1.0 / WALKER_DAMPING] {
+        for cfl in [0.252, 0.126, 0.063] {
+            let (d, want) = driven_with(1e-4, cfl, 1.0, 0.02, flip_time, |_| 1.2);
+            let (dw, wantw) = driven_with(1e-4, cfl, 1.0, 0.1, flip_time, wave);
+            println!(
+                "flip_time {:.2} ms, CFL {cfl}: 1.2 mu g for 20 ms: {:.2} um, rigid {:.2} um \
+                 ({:+.1}%); the cycle: {:+.2} um from the rigid block",
+                flip_time * 1e3,
+                d * 1e6,
+                want * 1e6,
+                100.0 * (d / want - 1.0),
                 (dw - wantw) * 1e6
             );
         }
