@@ -87,6 +87,16 @@ pub struct SimParams {
     /// the domain's floor, out of the grid floor's reach, and below every particle at the start.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub particle_floor: Option<f64>,
+    /// Shear viscosity η of the material in Pa·s, a Kelvin–Voigt term added to every particle's
+    /// elastic stress: Cauchy stress 2η·D with D the symmetric part of the velocity gradient C
+    /// (default 0: purely elastic, the original's). An elastic strip that lands on the floor
+    /// rebounds from the compression wave through its thickness, and how much of that rebound the
+    /// discretization keeps depends on dx and dt; a viscosity damps that wave (about 25 kHz in the
+    /// walker) at a rate that does not depend on the resolution, and leaves the gait's slow
+    /// motion (10 Hz, η·ω/M ≈ 1e-4 at η = 1 Pa·s) as it was (docs/validation.md, "The landing").
+    /// It needs dt below about ρ·dx²/(4η).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub viscosity: f64,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -204,6 +214,13 @@ fn validate_params<const D: usize>(p: &SimParams) -> Result<(), SimError> {
                 ),
             ));
         }
+    }
+    if !(p.viscosity.is_finite() && p.viscosity >= 0.0) {
+        return Err(SimError::invalid(
+            "viscosity",
+            p.viscosity,
+            "a finite viscosity in Pa·s >= 0",
+        ));
     }
     if !(0.0..=1.0).contains(&p.flip) {
         return Err(SimError::invalid("flip", p.flip, "a fraction in [0, 1]"));
@@ -383,6 +400,25 @@ impl<const D: usize> Simulation<D> {
                 ),
             ));
         }
+        if sim.params.viscosity > 0.0 {
+            // The explicit viscous stress diffuses momentum across a cell in ρ·dx²/η; beyond about
+            // a quarter of that per step it amplifies (the walker's block blew up at 1.5× this).
+            let density = (0..sim.particles.len())
+                .map(|p| (sim.particles.mass[p] / sim.particles.volume[p]) as f64)
+                .fold(f64::INFINITY, f64::min);
+            let limit = density * sim.params.dx * sim.params.dx / (4.0 * sim.params.viscosity);
+            if sim.params.dt > limit {
+                return Err(SimError::invalid(
+                    "viscosity",
+                    sim.params.viscosity,
+                    &format!(
+                        "a viscosity with dt <= rho*dx^2/(4*viscosity) = {limit:.3e} s (dt is {:e} s): \
+                         a smaller viscosity or step",
+                        sim.params.dt
+                    ),
+                ));
+            }
+        }
         Ok(sim)
     }
 
@@ -457,6 +493,7 @@ impl<const D: usize> Simulation<D> {
             step: self.step,
             time: self.time(),
             f_from_shape_gradient: self.params.f_from_shape_gradient,
+            viscosity: self.params.viscosity as Real,
         };
         let (lo, mut hi) = self.bounds;
         if let Some(k) = self.mirror {
@@ -618,6 +655,13 @@ impl<const D: usize> Simulation<D> {
                     "kernel",
                     "frozen-baseline",
                     "the current kernel with a particle floor (the frozen one predates it)",
+                ));
+            }
+            if self.params.viscosity != 0.0 {
+                return Err(SimError::invalid(
+                    "kernel",
+                    "frozen-baseline",
+                    "the current kernel with a viscosity (the frozen one predates it)",
                 ));
             }
         }

@@ -665,6 +665,8 @@ pub(crate) struct StepContext<'a, const D: usize> {
     pub time: f64,
     /// F from the shape functions' velocity gradient instead of C ([`crate::SimParams`]).
     pub f_from_shape_gradient: bool,
+    /// The material's viscosity η in Pa·s ([`crate::SimParams::viscosity`]).
+    pub viscosity: Real,
 }
 
 /// A `D`-vector padded to four lanes (velocity lanes first, lane 3 = `last`).
@@ -975,6 +977,17 @@ fn particle_momenta_body<const D: usize>(
             }
             fbr[r] = s;
         }
+        let mut cm: LaneMatrix<D> = [[zero; D]; D];
+        for r in 0..D {
+            for c in 0..D {
+                for l in 0..WIDTH {
+                    cm[r][c][l] = cs[idx[l]][(r, c)];
+                }
+            }
+        }
+        // Kirchhoff's viscous stress J·η·(C + Cᵀ), where there is a viscosity (not one operation
+        // otherwise: the elastic stress keeps its bits).
+        let viscous = (ctx.viscosity > 0.0).then(|| lanes::mul(j, lanes::splat(ctx.viscosity)));
         let mut affine: LaneMatrix<D> = [[zero; D]; D];
         for r in 0..D {
             for c in 0..D {
@@ -982,12 +995,11 @@ fn particle_momenta_body<const D: usize>(
                 for m in 1..D {
                     s = lanes::add(s, lanes::mul(pe[r][m], f[c][m]));
                 }
-                let s = lanes::add(s, lanes::neg(lanes::mul(lanes::splat(bm[r]), fbr[c])));
-                let mut cc = zero;
-                for l in 0..WIDTH {
-                    cc[l] = cs[idx[l]][(r, c)];
+                let mut s = lanes::add(s, lanes::neg(lanes::mul(lanes::splat(bm[r]), fbr[c])));
+                if let Some(jeta) = viscous {
+                    s = lanes::add(s, lanes::mul(lanes::add(cm[r][c], cm[c][r]), jeta));
                 }
-                affine[r][c] = lanes::add(lanes::mul(s, vscale), lanes::mul(cc, mass));
+                affine[r][c] = lanes::add(lanes::mul(s, vscale), lanes::mul(cm[r][c], mass));
             }
         }
         lane_momenta(
@@ -1079,8 +1091,12 @@ fn particle_momentum<const D: usize>(
     }
     let material = &materials[particles.material[p] as usize];
     let p_el = ConstitutiveModel::<D>::first_piola(material, f, j);
-    let stress_ft = p_el * f.transpose()
+    let mut stress_ft = p_el * f.transpose()
         + hard_magnetic::stress_times_ft(&ctx.b_over_mu0, f, &particles.remanence[p]);
+    if ctx.viscosity > 0.0 {
+        let c = &particles.c[p];
+        stress_ft += (c + c.transpose()) * (j * ctx.viscosity);
+    }
     let mass = particles.mass[p];
     let affine = stress_ft * (stress_scale * particles.volume[p]) + particles.c[p] * mass;
     let fx = wts.fx;

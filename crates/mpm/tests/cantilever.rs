@@ -266,6 +266,7 @@ fn run_mpm(
         flip: 0.0,
         f_from_shape_gradient: false,
         particle_floor: None,
+        viscosity: 0.0,
     };
     let mut ps = ParticleSet::<2>::new();
     let ppc_env: Option<f64> = std::env::var("PPC").ok().map(|s| s.parse().unwrap());
@@ -715,6 +716,7 @@ fn run_beam<const D: usize>(case: Beam) -> BeamOutcome {
         flip: 0.0,
         f_from_shape_gradient: case.shape_gradient || std::env::var_os("BEAM_SHAPE").is_some(),
         particle_floor: None,
+        viscosity: 0.0,
     };
     // A lattice as the scenario's sampling makes it: round(size/dx × per cell) particles per axis,
     // each at the centre of its share.

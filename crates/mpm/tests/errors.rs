@@ -56,6 +56,30 @@ fn too_large_dt_is_refused_naming_dt() {
     assert!((r.cfl_number - 0.13).abs() < 0.01, "CFL {}", r.cfl_number);
 }
 
+/// A viscosity whose explicit stress the step cannot hold is refused at construction, naming the
+/// viscosity and the step limit; a negative one is refused too.
+#[test]
+fn too_large_a_viscosity_for_the_step_is_refused_naming_viscosity() {
+    for eta in [10.0, -1.0] {
+        let params = SimParams {
+            viscosity: eta,
+            ..quiet_params::<2>(1e-4, 60, 7e-7)
+        };
+        let err = Simulation::new(params, vec![walker_material()], patch(&[])).unwrap_err();
+        println!("viscosity {eta}: {err}");
+        match &err {
+            SimError::InvalidParameter { name, .. } => assert_eq!(name, "viscosity"),
+            other => panic!("expected InvalidParameter naming viscosity, got {other:?}"),
+        }
+    }
+    // ρ·dx²/(4η) = 9.3e-7 s at η = 5 Pa·s: the walker's step is accepted.
+    let params = SimParams {
+        viscosity: 5.0,
+        ..quiet_params::<2>(1e-4, 60, 7e-7)
+    };
+    assert!(Simulation::new(params, vec![walker_material()], patch(&[])).is_ok());
+}
+
 #[test]
 fn particle_leaving_the_domain_is_named() {
     // Particle 16 flies alone toward the high wall of axis 0 at 20 m/s (domain 60 nodes = 5.9 mm);

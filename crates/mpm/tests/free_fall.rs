@@ -46,6 +46,7 @@ fn fall<const D: usize>() -> (f64, f64) {
         flip: 0.0,
         f_from_shape_gradient: false,
         particle_floor: None,
+        viscosity: 0.0,
     };
     let mat = Material::NeoHookean(NeoHookean::new(28166.0, 20.0 * 28166.0));
     let ps = block::<D>(6, 5e-3, 0.6e-3);

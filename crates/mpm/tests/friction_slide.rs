@@ -13,15 +13,15 @@ use magevo_mpm::*;
 /// A 1 × 0.185 mm block of the walker's elastomer (4 particles per cell per axis) with its lower
 /// left corner at (`x0`, the floor), on the friction floor μ (on the grid or, given its height in
 /// m, on the particles) at grid spacing `dx` and step `cfl`·dx/c, in a domain `length` m wide with
-/// velocity damping `damping` (1/s) and FLIP at the relaxation time `flip_time` (s; 0 is APIC),
-/// settled under gravity for 20 ms.
+/// velocity damping `damping` (1/s), FLIP at the relaxation time `flip_time` (s; 0 is APIC) and
+/// the material's viscosity `viscosity` (Pa·s), settled under gravity for 20 ms.
 fn settled_block(
     dx: f64,
     cfl: f64,
     mu: f64,
     particle_floor: Option<f64>,
     (length, x0): (f64, f64),
-    (damping, flip_time): (f64, f64),
+    (damping, flip_time, viscosity): (f64, f64, f64),
 ) -> Simulation<2> {
     let material = walker_material();
     let c = timestep::wave_speed::<2>(&material, 1860.0);
@@ -37,6 +37,7 @@ fn settled_block(
     if flip_time > 0.0 {
         params.flip = (-dt / flip_time).exp();
     }
+    params.viscosity = viscosity;
     let mut ps = ParticleSet::<2>::new();
     push_block(
         &mut ps,
@@ -66,7 +67,7 @@ fn slide(dx: f64, cfl: f64, mu: f64, v0: f64, particle_floor: Option<f64>) -> (f
     let g = 9.81;
     let zero = Vector::<2>::zeros();
     // Settled, then the whole block pushed along the floor.
-    let sim = settled_block(dx, cfl, mu, particle_floor, (3e-3, 1e-3), (0.0, 0.0));
+    let sim = settled_block(dx, cfl, mu, particle_floor, (3e-3, 1e-3), (0.0, 0.0, 0.0));
     let rest = sim
         .particles()
         .x
@@ -208,7 +209,7 @@ fn driven_with(
         mu,
         Some(3e-4),
         (8e-3, 3.5e-3),
-        (WALKER_DAMPING, flip_time),
+        (WALKER_DAMPING, flip_time, 0.0),
     );
     let (start, hold) = (sim.time(), 5e-4);
     let y0 = sim.particles().mean_position(|_| true).unwrap()[0];
@@ -313,5 +314,96 @@ fn flip_block_table() {
                 (dw - wantw) * 1e6
             );
         }
+    }
+}
+
+/// How far the block slides once it has landed, m: settled on the particle floor (μ = 1, the
+/// walker's damping, viscosity `viscosity` Pa·s) at grid spacing `dx` and step `cfl`·dx/c, lifted
+/// 0.1 mm and thrown along the floor at 20 mm/s, it falls for about 5 ms, lands at about 33 mm/s
+/// with about 8 mm/s along the floor, and stops; the slide is what it moves after 5.3 ms (just
+/// after the landing) until 30 ms. A rigid Coulomb block stops where it lands (μ·v_n > v_t).
+fn landing_slide(dx: f64, cfl: f64, viscosity: f64) -> f64 {
+    let sim = settled_block(
+        dx,
+        cfl,
+        1.0,
+        Some(3e-4),
+        (8e-3, 3.5e-3),
+        (WALKER_DAMPING, 0.0, viscosity),
+    );
+    let mut snap = sim.snapshot();
+    for x in snap.particles.x.iter_mut() {
+        x[1] += 1e-4;
+    }
+    for v in snap.particles.v.iter_mut() {
+        *v = Vector::<2>::new(0.02, 0.0);
+    }
+    for c in snap.particles.c.iter_mut() {
+        *c = Matrix::<2>::zeros();
+    }
+    let mut sim = Simulation::from_snapshot(snap).unwrap();
+    let (t0, zero) = (sim.time(), Vector::<2>::zeros());
+    let mean_y = |sim: &Simulation<2>| sim.particles().mean_position(|_| true).unwrap()[0];
+    while sim.time() < t0 + 5.3e-3 {
+        sim.step(&zero).unwrap();
+    }
+    let landed = mean_y(&sim);
+    while sim.time() < t0 + 0.03 {
+        sim.step(&zero).unwrap();
+    }
+    mean_y(&sim) - landed
+}
+
+/// The landing: without a viscosity the elastic block rebounds from the compression wave through
+/// its thickness, more the finer the step (at dx 0.1 mm it slides 0.71, 3.19, 4.14, 5.29 µm after
+/// landing at CFL 0.252, 0.126, 0.063, 0.0315; at 0.05 mm up to 9.45 µm), so how far it slides
+/// depends on the step; with η = 5 Pa·s (`SimParams::viscosity`) it lands dead and stops where it
+/// lands, as a rigid Coulomb block does, at every stable step (0.00, 0.03, 0.05 µm at CFL 0.126,
+/// 0.063, 0.0315; 0.252 is past the viscous limit ρ·dx²/(4η)). Held here: the slides at CFL 0.126
+/// and 0.0315 differ by more than 1 µm without the viscosity and by less than 0.3 µm with it.
+#[test]
+fn with_a_viscosity_the_landing_does_not_depend_on_the_step() {
+    let elastic = [0.126, 0.0315].map(|cfl| landing_slide(1e-4, cfl, 0.0));
+    let viscous = [0.126, 0.0315].map(|cfl| landing_slide(1e-4, cfl, 5.0));
+    println!(
+        "slide after landing (um), CFL 0.126 / 0.0315: elastic {elastic:?}, viscous {viscous:?}"
+    );
+    assert!(
+        (elastic[1] - elastic[0]).abs() > 1e-6,
+        "elastic {elastic:?}"
+    );
+    assert!(
+        (viscous[1] - viscous[0]).abs() < 3e-7,
+        "viscous {viscous:?}"
+    );
+}
+
+/// The landing slide against the step, the grid spacing and the viscosity. By hand:
+///
+///     cargo test -p magevo-mpm --release --test friction_slide -- --ignored --nocapture landing_table
+#[test]
+#[ignore = "diagnostic table"]
+fn landing_table() {
+    for (dx, eta) in [
+        (1e-4, 0.0),
+        (1e-4, 1.0),
+        (1e-4, 5.0),
+        (5e-5, 0.0),
+        (5e-5, 1.0),
+    ] {
+        let row: Vec<String> = [0.252, 0.126, 0.063, 0.0315]
+            .iter()
+            .map(|&cfl| {
+                let c = timestep::wave_speed::<2>(&walker_material(), 1860.0);
+                let dt = cfl * dx / c;
+                // Explicit viscosity is stable below about ρ·dx²/(4η).
+                if eta > 0.0 && dt > 1860.0 * dx * dx / (4.0 * eta) {
+                    "unstable".to_string()
+                } else {
+                    format!("{:.2}", landing_slide(dx, cfl, eta) * 1e6)
+                }
+            })
+            .collect();
+        println!("dx {:.2} mm, eta {eta} Pa s: slide after landing (um) at CFL 0.252, 0.126, 0.063, 0.0315: {row:?}", dx * 1e3);
     }
 }

@@ -30,6 +30,7 @@ fn amplitudes_with(cfl: f64, flip: f64, shape: bool, windows: usize) -> Vec<f64>
         flip,
         f_from_shape_gradient: shape,
         particle_floor: None,
+        viscosity: 0.0,
         ..quiet_params::<2>(dx, 100, dt)
     };
     let mut ps = ParticleSet::<2>::new();

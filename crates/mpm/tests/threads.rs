@@ -30,6 +30,7 @@ fn strip_3d(centre_x: f64, jitter: bool) -> (SimParams, Vec<Material>, ParticleS
         flip: 0.0,
         f_from_shape_gradient: false,
         particle_floor: None,
+        viscosity: 0.0,
     };
     let mut ps = ParticleSet::<3>::new();
     let br = 0.0778;

@@ -198,6 +198,14 @@ pub struct PhysicsConfig {
     /// z = 0. Written into resolved files only when set.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub particle_floor_mm: Option<f64>,
+    /// Shear viscosity η of the robot's material in Pa·s, a Kelvin–Voigt term beside its elastic
+    /// stress (`SimParams::viscosity`; default 0, purely elastic, the original's). It damps the
+    /// strip's fast compression through its thickness, whose rebound when the strip lands the
+    /// discretization keeps more of the finer dx and dt are (docs/validation.md, "The landing"),
+    /// and leaves the gait's slow motion alone. Needs dt below about ρ·dx²/(4η). Written into
+    /// resolved files only when not 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub viscosity_pa_s: f64,
 }
 
 fn d_plane() -> String {
@@ -236,6 +244,7 @@ impl Default for PhysicsConfig {
             strain_update: d_strain_update(),
             plane: d_plane(),
             particle_floor_mm: None,
+            viscosity_pa_s: 0.0,
         }
     }
 }
@@ -972,6 +981,14 @@ impl RobotConfig {
                     ),
                 );
             }
+        }
+        let eta = c.physics.viscosity_pa_s;
+        if !(eta.is_finite() && eta >= 0.0) {
+            return bad(
+                "physics.viscosity_pa_s",
+                eta.to_string(),
+                "a finite viscosity in Pa·s >= 0",
+            );
         }
         if let Some(h) = c.physics.particle_floor_mm {
             let lowest = c.grid_floor_reach_mm();

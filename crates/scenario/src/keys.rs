@@ -26,6 +26,7 @@ impl ScenarioConfig {
             ("physics", "damping") => Some(&mut self.physics.damping),
             ("physics", "flip_time_s") => Some(&mut self.physics.flip_time_s),
             ("physics", "particle_floor_mm") => self.physics.particle_floor_mm.as_mut(),
+            ("physics", "viscosity_pa_s") => Some(&mut self.physics.viscosity_pa_s),
             ("boundary", wall) => {
                 let (side, field) = wall.split_once('.')?;
                 let rule = match side {

@@ -414,6 +414,7 @@ impl Scenario {
             flip: c.physics.flip_fraction(self.dt()),
             f_from_shape_gradient: c.physics.strain_update == "shape-gradient",
             particle_floor: c.physics.particle_floor_mm.map(|h| h * mm),
+            viscosity: c.physics.viscosity_pa_s,
         };
         Simulation::new(params, materials, particles).map_err(|source| ScenarioError::Setup {
             file: self.source.clone(),

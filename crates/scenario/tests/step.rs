@@ -272,6 +272,28 @@ fn physics_plane_stress_softens_the_2d_material_only() {
     );
 }
 
+/// `physics.viscosity_pa_s` reaches the engine, stays out of resolved files when 0 (every preset),
+/// and a negative or non-finite viscosity is refused with the key and the allowed range.
+#[test]
+fn physics_viscosity_is_validated_and_reaches_the_engine() {
+    let viscosity_of = |s: &Scenario| s.build::<2>(&human_design()).unwrap().params().viscosity;
+    let s = scenario(&["dim=2", "physics.viscosity_pa_s=5"]);
+    assert_eq!(viscosity_of(&s), 5.0);
+    assert!(s.to_toml().lines().any(|l| l == "viscosity_pa_s = 5.0"));
+    let default = scenario(&["dim=2"]);
+    assert_eq!(viscosity_of(&default), 0.0);
+    assert!(!default.to_toml().contains("viscosity"));
+    for value in ["-1", "inf"] {
+        let e =
+            Scenario::load(None, None, &[format!("physics.viscosity_pa_s={value}")]).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("physics.viscosity_pa_s") && msg.contains(">= 0"),
+            "{msg}"
+        );
+    }
+}
+
 /// `physics.particle_floor_mm` reaches the engine in m, stays out of resolved files when unset,
 /// is what `accurate` sets (0.3 mm), and a plane within the grid floor's reach or above the robot is refused with the key and the
 /// allowed range.

@@ -69,6 +69,7 @@ pub fn simulation<const D: usize>(ps: ParticleSet<D>) -> Simulation<D> {
         flip: 0.0,
         f_from_shape_gradient: false,
         particle_floor: None,
+        viscosity: 0.0,
     };
     let mat = Material::NeoHookean(NeoHookean::new(28166.0, 20.0 * 28166.0));
     Simulation::new(params, vec![mat], ps).expect("the block's simulation is valid")

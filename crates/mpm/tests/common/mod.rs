@@ -21,6 +21,7 @@ pub fn quiet_params<const D: usize>(dx: f64, domain_nodes: usize, dt: f64) -> Si
         flip: 0.0,
         f_from_shape_gradient: false,
         particle_floor: None,
+        viscosity: 0.0,
     }
 }
 
@@ -203,6 +204,7 @@ pub fn small_strip_2d(seed: u64) -> (SimParams, Vec<Material>, ParticleSet<2>) {
         flip: 0.0,
         f_from_shape_gradient: false,
         particle_floor: None,
+        viscosity: 0.0,
     };
     let mut ps = ParticleSet::<2>::new();
     let br = 0.0778;
