@@ -94,8 +94,10 @@ impl Holder {
             &self.job
         };
         format!(
-            "{job} (pid {} on host {}, since {} s after the Unix epoch)",
-            self.pid, self.host, self.since_unix_s
+            "{job} (pid {} on host {}, since {})",
+            self.pid,
+            self.host,
+            utc_time(self.since_unix_s)
         )
     }
 
@@ -103,6 +105,27 @@ impl Holder {
     fn alive_here(&self) -> Option<bool> {
         (self.host == host_name()).then(|| pid_alive(self.pid))
     }
+}
+
+/// `t` s after the Unix epoch as "YYYY-MM-DD hh:mm:ss UTC" (the proleptic Gregorian calendar,
+/// days to a civil date as in Howard Hinnant's `civil_from_days`).
+fn utc_time(t: u64) -> String {
+    let (days, secs) = ((t / 86_400) as i64, t % 86_400);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1_460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02} {:02}:{:02}:{:02} UTC",
+        secs / 3_600,
+        secs / 60 % 60,
+        secs % 60
+    )
 }
 
 /// Why a run directory's lock was not taken.
@@ -429,6 +452,13 @@ pub fn pid_alive(pid: u32) -> bool {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn lock_times_read_as_utc_dates() {
+        assert_eq!(super::utc_time(0), "1970-01-01 00:00:00 UTC");
+        assert_eq!(super::utc_time(951_782_400), "2000-02-29 00:00:00 UTC");
+        assert_eq!(super::utc_time(1_797_569_808), "2026-12-18 04:56:48 UTC");
+    }
+
     use super::*;
 
     #[test]
