@@ -231,7 +231,7 @@ fn versus_baseline(scale: f64, cpus: usize) -> Result<Vec<VersusBaseline>, RunEr
             configuration: format!(
                 "{dim}D, {}, {threads} thread(s) per simulation",
                 if mirror {
-                    "half the strip against the mirror plane (domain.mirror_x = \"on\")"
+                    "half the strip against the mirror plane (domain.mirror_x = \"on\", as the default \"auto\" does for this walker)"
                 } else {
                     "whole strip"
                 }
