@@ -478,6 +478,39 @@ fn verify_several_runs_shares_the_human() {
     assert!(err.contains("--out"), "{err}");
 }
 
+/// A 3D check smaller than the pool shares the workers out: two simulations (the best and the
+/// human design) on four workers run on two threads each, and verify.json says so; a 2D check
+/// keeps one thread per simulation.
+#[test]
+fn verify_in_3d_shares_the_workers_among_a_small_batch() {
+    let d = tmp();
+    let run = tiny_run(d.path(), "seed1", &["--seed", "1"]);
+    let check = |dim: &str, workers: &str| {
+        run_ok(
+            d.path(),
+            &[
+                "verify",
+                s(&run),
+                "--dim",
+                dim,
+                "--top",
+                "1",
+                "--duration",
+                "0.001",
+                "--workers",
+                workers,
+                "-q",
+            ],
+        );
+        read_json(&run.join("verify").join("verify.json"))["threads_per_simulation"]
+            .as_u64()
+            .unwrap()
+    };
+    assert_eq!(check("3", "4"), 2);
+    assert_eq!(check("3", "2"), 1);
+    assert_eq!(check("2", "4"), 1);
+}
+
 /// A scenario key searched with the magnetization (`search_keys`): one more gene, a value in range
 /// per candidate, the best's value in best.toml, which `simulate --design` applies (reproducing the
 /// run's fitness) and `verify` records.

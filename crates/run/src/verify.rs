@@ -141,7 +141,7 @@ pub fn verify_runs(
             .unwrap_or_else(|| run.run_dir.join("verify"));
         let dim = problem.scenarios()[run.scenario].0.config.dim;
         let human = human_job.get(&run.scenario).map(|&h| &results[h]);
-        let rows = write_run(run, &results[next..], human, &dir, dim, sets)?;
+        let rows = write_run(run, &results[next..], human, &dir, (dim, threads), sets)?;
         next += run.chosen.len();
         all.push(rows);
     }
@@ -270,7 +270,7 @@ fn write_run(
     results: &[Evaluation],
     human: Option<&Evaluation>,
     dir: &Path,
-    dim: usize,
+    (dim, threads): (usize, usize),
     sets: &[String],
 ) -> Result<Vec<VerifiedDesign>, RunError> {
     std::fs::create_dir_all(dir).map_err(RunError::io(dir))?;
@@ -300,7 +300,7 @@ fn write_run(
         };
         rows.push(verified(0, 0, 0, run.human_search_mm, e, &human));
     }
-    write_verification(dir, run.run_dir, sets, dim, &rows)?;
+    write_verification(dir, run.run_dir, sets, (dim, threads), &rows)?;
     Ok(rows)
 }
 
@@ -359,7 +359,7 @@ fn write_verification(
     dir: &Path,
     run_dir: &Path,
     sets: &[String],
-    dim: usize,
+    (dim, threads): (usize, usize),
     rows: &[VerifiedDesign],
 ) -> Result<(), RunError> {
     // One column per searched scenario key, after the fixed ones, so a co-designed best's
@@ -433,6 +433,7 @@ fn write_verification(
         "run_dir": run_dir.display().to_string(),
         "overrides": sets,
         "dim": dim,
+        "threads_per_simulation": threads,
         "designs": rows,
     });
     let p = dir.join("verify.json");
