@@ -93,8 +93,8 @@ pub struct SimParams {
     /// rebounds from the compression wave through its thickness, and how much of that rebound the
     /// discretization keeps depends on dx and dt; a viscosity damps that wave (about 25 kHz in the
     /// walker) at a rate that does not depend on the resolution, and leaves the gait's slow
-    /// motion (10 Hz, η·ω/M ≈ 1e-4 at η = 1 Pa·s) as it was (docs/validation.md, "The landing").
-    /// It needs dt below about ρ·dx²/(4η).
+    /// motion (10 Hz, η·ω/M ≈ 1e-4 at η = 1 Pa·s) as it was (docs/validation.md, "The floor's
+    /// reach", the landing). It needs dt below about ρ·dx²/(4η).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub viscosity: f64,
 }

@@ -201,9 +201,9 @@ pub struct PhysicsConfig {
     /// Shear viscosity η of the robot's material in Pa·s, a Kelvin–Voigt term beside its elastic
     /// stress (`SimParams::viscosity`; default 0, purely elastic, the original's). It damps the
     /// strip's fast compression through its thickness, whose rebound when the strip lands the
-    /// discretization keeps more of the finer dx and dt are (docs/validation.md, "The landing"),
-    /// and leaves the gait's slow motion alone. Needs dt below about ρ·dx²/(4η). Written into
-    /// resolved files only when not 0.
+    /// discretization keeps more of the finer dx and dt are (docs/validation.md, "The floor's
+    /// reach", the landing), and leaves the gait's slow motion alone. Needs dt below about
+    /// ρ·dx²/(4η). Written into resolved files only when not 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub viscosity_pa_s: f64,
 }
