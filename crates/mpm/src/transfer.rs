@@ -1735,8 +1735,11 @@ fn velocity_and_gradient<const D: usize, const FLIP: bool>(
     // into t_2: left free, LLVM computed all 27 node products before the sums and spilled most of
     // them to the stack. An ordering hint only: the arithmetic is unchanged. (In 2D, with one node
     // per row and no spills, the same hint cost instructions: measured.)
+    // In 2D the three products w_i·w_j of a plane in one multiply, each node's splat from it.
+    let w1 = V4::load(&[wts.w[1][0], wts.w[1][1], wts.w[1][2], 0.0]);
     for i in 0..3 {
         let mut si = V4::zero();
+        let wplane = V4::splat(wts.w[0][i]).mul(w1);
         for jj in 0..3 {
             let wij = wts.w[0][i] * wts.w[1][jj];
             let wrow = V4::splat(wij).mul(wk4);
@@ -1759,7 +1762,11 @@ fn velocity_and_gradient<const D: usize, const FLIP: bool>(
                         _ => wrow.lane::<170>(),
                     }
                 } else {
-                    V4::splat(wij)
+                    match jj {
+                        0 => wplane.lane::<0>(),
+                        1 => wplane.lane::<85>(),
+                        _ => wplane.lane::<170>(),
+                    }
                 };
                 let wv = node.mul(w);
                 if FLIP {
