@@ -1133,8 +1133,11 @@ fn scatter_body<const D: usize>(
         let [q, c0, c1, c2] = momenta[p].map(|v| V4::load(&v));
         let wk = third_axis_weights(&wts.w);
         let block = stencil_block_mut(nodes, grid_index(&wts.base, &grid.lo, &grid.strides), span);
+        // In 2D a plane's three products w_i·w_j in one multiply, as in grid-to-particle.
+        let w1 = V4::load(&[wts.w[1][0], wts.w[1][1], wts.w[1][2], 0.0]);
         for i in 0..3 {
             let wi = wts.w[0][i];
+            let wplane = V4::splat(wi).mul(w1);
             let vi = add_offset(q, c0, i);
             if wide {
                 let plane = &mut block[i * s0..i * s0 + 2 * s1 + nk];
@@ -1147,12 +1150,20 @@ fn scatter_body<const D: usize>(
                 let vij = add_offset(vi, c1, jj);
                 for k in 0..nk {
                     let val = add_offset(vij, c2, k);
-                    let w = if D == 3 { wij * wk[k] } else { wij };
+                    let w = if D == 3 {
+                        V4::splat(wij * wk[k])
+                    } else {
+                        match jj {
+                            0 => wplane.lane::<0>(),
+                            1 => wplane.lane::<85>(),
+                            _ => wplane.lane::<170>(),
+                        }
+                    };
                     let at = i * s0 + jj * s1 + k;
                     debug_assert!(at < block.len());
                     // SAFETY: at ≤ 2·s0 + 2·s1 + nk − 1 = span − 1 < block.len() = span.
                     let node = unsafe { block.get_unchecked_mut(at) };
-                    V4::load(node).add(val.mul(V4::splat(w))).store(node);
+                    V4::load(node).add(val.mul(w)).store(node);
                 }
             }
         }
