@@ -92,9 +92,10 @@ pub struct SimParams {
     /// (default 0: purely elastic, the original's). An elastic strip that lands on the floor
     /// rebounds from the compression wave through its thickness, and how much of that rebound the
     /// discretization keeps depends on dx and dt; a viscosity damps that wave (about 25 kHz in the
-    /// walker) at a rate that does not depend on the resolution, and leaves the gait's slow
-    /// motion (10 Hz, η·ω/M ≈ 1e-4 at η = 1 Pa·s) as it was (docs/validation.md, "The floor's
-    /// reach", the landing). It needs dt below about ρ·dx²/(4η).
+    /// walker) at a rate that does not depend on the resolution. Slow motion hardly feels it (the
+    /// field's 10 Hz, η·ω/M ≈ 1e-4 at η = 1 Pa·s), fast motion does (the walker's flip at the
+    /// field's snap loses 13% of its swing at 5 Pa·s; docs/validation.md, "The floor's reach",
+    /// the landing). Stable for dt below about ρ·dx²/(4η), accurate well below it.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub viscosity: f64,
 }

@@ -202,8 +202,8 @@ pub struct PhysicsConfig {
     /// stress (`SimParams::viscosity`; default 0, purely elastic, the original's). It damps the
     /// strip's fast compression through its thickness, whose rebound when the strip lands the
     /// discretization keeps more of the finer dx and dt are (docs/validation.md, "The floor's
-    /// reach", the landing), and leaves the gait's slow motion alone. Needs dt below about
-    /// ρ·dx²/(4η). Written into resolved files only when not 0.
+    /// reach", the landing); the field's slow cycle hardly feels it, the strip's fast flip at the
+    /// snap does. Needs dt below about ρ·dx²/(4η). Written into resolved files only when not 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub viscosity_pa_s: f64,
 }
