@@ -80,6 +80,7 @@ fn the_keys_page_lists_every_key_and_only_keys() {
                 "target=3.0",
                 "scenario.time.cfl=0.2",
                 "scenario.physics.flip_time_s=7e-5",
+                "scenario.physics.viscosity_pa_s=1.0",
                 "scenario.physics.strain_update=\"shape-gradient\"",
                 "scenario.physics.plane=\"stress\"",
                 "scenario.limits.max_particles=6000000",
