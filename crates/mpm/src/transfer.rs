@@ -15,7 +15,7 @@ use crate::grid::{node_vector, Grid, Node, MASS};
 use crate::math::{det, Matrix, Position, Real, Vector};
 use crate::particles::ParticleSet;
 use crate::team::Team;
-use node4::{add_offset, V4};
+use node4::{add_offset, splat_lane, V4};
 
 pub(crate) mod flip;
 
@@ -303,6 +303,17 @@ mod node4 {
             pub fn then(self, i: usize) -> usize {
                 i
             }
+        }
+    }
+
+    /// All lanes equal to lane `i` ∈ {0, 1, 2} of `v` (a stencil offset: with the loops unrolled
+    /// `i` is a constant, so this is one shuffle).
+    #[inline(always)]
+    pub fn splat_lane(v: V4, i: usize) -> V4 {
+        match i {
+            0 => v.lane::<0>(),
+            1 => v.lane::<85>(),
+            _ => v.lane::<170>(),
         }
     }
 
@@ -996,6 +1007,13 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
             }
             fbr[r] = s;
         }
+        // The batch's C gathered once where the viscous stress reads its transpose too; without
+        // it each entry is gathered where it is used (gathering it up front cost 3% of the pass).
+        let cm: Option<LaneMatrix<D>> = VISCOUS.then(|| {
+            std::array::from_fn(|r| {
+                std::array::from_fn(|c| std::array::from_fn(|l| cs[idx[l]][(r, c)]))
+            })
+        });
         let mut affine: LaneMatrix<D> = [[zero; D]; D];
         for r in 0..D {
             for c in 0..D {
@@ -1004,19 +1022,24 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
                     s = lanes::add(s, lanes::mul(pe[r][m], f[c][m]));
                 }
                 let s = lanes::add(s, lanes::neg(lanes::mul(lanes::splat(bm[r]), fbr[c])));
-                let mut cc = zero;
-                for l in 0..WIDTH {
-                    cc[l] = cs[idx[l]][(r, c)];
-                }
+                let cc = match &cm {
+                    Some(cm) => cm[r][c],
+                    None => {
+                        let mut cc = zero;
+                        for l in 0..WIDTH {
+                            cc[l] = cs[idx[l]][(r, c)];
+                        }
+                        cc
+                    }
+                };
                 affine[r][c] = lanes::add(lanes::mul(s, vscale), lanes::mul(cc, mass));
             }
         }
-        if VISCOUS {
+        if let Some(cm) = &cm {
             // Kirchhoff's viscous stress J·η·(C + Cᵀ), times the same scale.
             viscous_affine(
                 &mut affine,
-                cs,
-                &idx,
+                cm,
                 lanes::mul(j, lanes::splat(ctx.viscosity)),
                 vscale,
             );
@@ -1034,20 +1057,18 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
     Ok(())
 }
 
-/// Adds (J·η·(C + Cᵀ))·(scale·V) to each lane's affine momentum A (`jeta` = J·η per lane, `vscale`
-/// = scale·V), the viscous part of [`particle_momenta_body`].
+/// Adds (J·η·(C + Cᵀ))·(scale·V) to each lane's affine momentum A (`cm` the lanes' C, `jeta` =
+/// J·η per lane, `vscale` = scale·V), the viscous part of [`particle_momenta_body`].
 #[inline(always)]
 fn viscous_affine<const D: usize>(
     affine: &mut lanes::LaneMatrix<D>,
-    cs: &[Matrix<D>],
-    idx: &[usize; lanes::WIDTH],
+    cm: &lanes::LaneMatrix<D>,
     jeta: lanes::Lanes,
     vscale: lanes::Lanes,
 ) {
-    let cm = |r: usize, c: usize| -> lanes::Lanes { std::array::from_fn(|l| cs[idx[l]][(r, c)]) };
     for r in 0..D {
         for c in 0..D {
-            let v = lanes::mul(lanes::mul(lanes::add(cm(r, c), cm(c, r)), jeta), vscale);
+            let v = lanes::mul(lanes::mul(lanes::add(cm[r][c], cm[c][r]), jeta), vscale);
             affine[r][c] = lanes::add(affine[r][c], v);
         }
     }
@@ -1191,11 +1212,7 @@ fn scatter_body<const D: usize>(
                     let w = if D == 3 {
                         V4::splat(wij * wk[k])
                     } else {
-                        match jj {
-                            0 => wplane.lane::<0>(),
-                            1 => wplane.lane::<85>(),
-                            _ => wplane.lane::<170>(),
-                        }
+                        splat_lane(wplane, jj)
                     };
                     let at = i * s0 + jj * s1 + k;
                     debug_assert!(at < block.len());
@@ -1805,17 +1822,9 @@ fn velocity_and_gradient<const D: usize, const FLIP: bool>(
                 // SAFETY: at ≤ 2·s0 + 2·s1 + nk − 1 = span − 1 < block.len() = span.
                 let node = V4::load(unsafe { block.get_unchecked(at) });
                 let w = if D == 3 {
-                    match k {
-                        0 => wrow.lane::<0>(),
-                        1 => wrow.lane::<85>(),
-                        _ => wrow.lane::<170>(),
-                    }
+                    splat_lane(wrow, k)
                 } else {
-                    match jj {
-                        0 => wplane.lane::<0>(),
-                        1 => wplane.lane::<85>(),
-                        _ => wplane.lane::<170>(),
-                    }
+                    splat_lane(wplane, jj)
                 };
                 let wv = node.mul(w);
                 if FLIP {
