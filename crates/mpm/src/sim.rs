@@ -402,12 +402,11 @@ impl<const D: usize> Simulation<D> {
             ));
         }
         if sim.params.viscosity > 0.0 {
-            // The explicit viscous stress diffuses momentum across a cell in ρ·dx²/η; beyond about
-            // a quarter of that per step it amplifies (the walker's block blew up at 1.5× this).
+            // The lightest particle diffuses the viscous stress fastest.
             let density = (0..sim.particles.len())
                 .map(|p| (sim.particles.mass[p] / sim.particles.volume[p]) as f64)
                 .fold(f64::INFINITY, f64::min);
-            let limit = density * sim.params.dx * sim.params.dx / (4.0 * sim.params.viscosity);
+            let limit = timestep::viscous_stable_dt(density, sim.params.dx, sim.params.viscosity);
             if sim.params.dt > limit {
                 return Err(SimError::invalid(
                     "viscosity",

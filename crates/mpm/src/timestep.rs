@@ -30,6 +30,15 @@ pub fn stable_dt(wave_speed: f64, max_speed: f64, dx: f64, cfl: f64) -> f64 {
     cfl * dx / (wave_speed + max_speed)
 }
 
+/// Largest step the explicit viscous stress of [`crate::SimParams::viscosity`] `viscosity` (Pa·s)
+/// holds in a body of density `density` (kg/m³) at grid spacing `dx`: ρ·dx²/(4η). The stress
+/// diffuses momentum across a cell in ρ·dx²/η; the walker's block was stable at 0.75 of this
+/// bound and blew up at 1.5 of it (docs/validation.md, "The floor's reach", the landing), and
+/// well below it the step is also accurate.
+pub fn viscous_stable_dt(density: f64, dx: f64, viscosity: f64) -> f64 {
+    density * dx * dx / (4.0 * viscosity)
+}
+
 /// The CFL limit above which [`crate::Simulation`] refuses a fixed time step.
 pub const DEFAULT_MAX_CFL: f64 = 0.5;
 

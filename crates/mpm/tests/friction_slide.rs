@@ -396,8 +396,7 @@ fn landing_table() {
             .map(|&cfl| {
                 let c = timestep::wave_speed::<2>(&walker_material(), 1860.0);
                 let dt = cfl * dx / c;
-                // Explicit viscosity is stable below about ρ·dx²/(4η).
-                if eta > 0.0 && dt > 1860.0 * dx * dx / (4.0 * eta) {
+                if eta > 0.0 && dt > timestep::viscous_stable_dt(1860.0, dx, eta) {
                     "unstable".to_string()
                 } else {
                     format!("{:.2}", landing_slide(dx, cfl, eta) * 1e6)
