@@ -452,14 +452,14 @@ pub fn pid_alive(pid: u32) -> bool {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn lock_times_read_as_utc_dates() {
-        assert_eq!(super::utc_time(0), "1970-01-01 00:00:00 UTC");
-        assert_eq!(super::utc_time(951_782_400), "2000-02-29 00:00:00 UTC");
-        assert_eq!(super::utc_time(1_797_569_808), "2026-12-18 04:56:48 UTC");
+        assert_eq!(utc_time(0), "1970-01-01 00:00:00 UTC");
+        assert_eq!(utc_time(951_782_400), "2000-02-29 00:00:00 UTC");
+        assert_eq!(utc_time(1_797_569_808), "2026-12-18 04:56:48 UTC");
     }
-
-    use super::*;
 
     #[test]
     fn a_holder_round_trips_through_its_text() {
