@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Where the walker's distance depends on the step at `accurate`: the strip's flip at the snap.
 
-Runs (skipping any whose summary.json exists) into results/flip-snap/:
+Runs (skipping any that finished, `walker_study.simulate_once`) into results/flip-snap/:
 
   walker-apic-<dt>   the human design at `accurate`, 0.2 s, height rule off, dt 7e-7 and 1.75e-7 s
   free-apic-<dt>     the same without gravity (so without the floor), 0.11 s
@@ -16,10 +16,12 @@ prints.
 """
 
 import argparse
-import csv
 import os
-import subprocess
+import sys
 from pathlib import Path
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from walker_study import read_trajectory, simulate_once  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "results" / "flip-snap"
@@ -37,18 +39,12 @@ RUNS = {
 def run_all(magevo):
     for name, extra in RUNS.items():
         for dt in STEPS:
-            out = OUT / f"{name}-{dt}"
-            if (out / "summary.json").exists():
-                continue
-            cmd = [magevo, "simulate", *COMMON, "--set", f"time.dt_s={dt}", *extra, "--out", str(out)]
-            print(" ".join(cmd), flush=True)
-            subprocess.run(cmd, check=True)
+            cmd = [magevo, "simulate", *COMMON, "--set", f"time.dt_s={dt}", *extra]
+            simulate_once(cmd, OUT / f"{name}-{dt}")
 
 
 def trajectory(name, dt):
-    with open(OUT / f"{name}-{dt}" / "trajectory.csv") as f:
-        rows = list(csv.reader(f))
-    head, data = rows[0], [list(map(float, r)) for r in rows[1:]]
+    head, data = read_trajectory(OUT / f"{name}-{dt}" / "trajectory.csv")
     ys = [i for i, h in enumerate(head) if h.endswith("_y_mm")]
     zs = [i for i, h in enumerate(head) if h.endswith("_z_mm")]
     t = [r[0] for r in data]
