@@ -18,6 +18,8 @@ use crate::team::Team;
 use node4::{add_offset, splat_lane, V4};
 
 pub(crate) mod flip;
+#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+mod gather8;
 
 /// Quadratic B-spline weights of one particle.
 #[derive(Debug, Clone, Copy)]
@@ -1657,67 +1659,113 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
         &mut all_wts[..n],
     );
     let grid_part = 1.0 - alpha;
-    for p in 0..n {
-        let wts = all_wts[p];
-        let origin = grid_index(&wts.base, lo_g, strides);
-        let block = stencil_block(nodes, origin, span);
-        let inc_block = if FLIP {
-            stencil_block(increments, origin, span)
-        } else {
-            &[]
-        };
-        let (vp, b, inc, mut vp_finite) =
-            velocity_and_gradient::<D, FLIP>(ctx, block, inc_block, &wts, s0, s1);
-        if fixed[p] {
-            vs[p] = Vector::zeros();
-            cs[p] = Matrix::zeros();
-        } else {
-            let c = b * (4.0 / (ctx.dx * ctx.dx));
-            let strain_rate = if SHAPE {
-                shape_gradient(block, &wts, s0, s1, ctx.dx)
+    // One particle, as every particle went before the lane form.
+    macro_rules! gather_one {
+        ($p:expr) => {{
+            let p = $p;
+            let wts = all_wts[p];
+            let origin = grid_index(&wts.base, lo_g, strides);
+            let block = stencil_block(nodes, origin, span);
+            let inc_block = if FLIP {
+                stencil_block(increments, origin, span)
             } else {
-                c
+                &[]
             };
-            (fs[p], flo[p]) = updated_f(fs[p], flo[p], &strain_rate, ctx.dt);
-            cs[p] = c;
-            vs[p] = if FLIP {
-                // v_p ← (1 − α)·Σ w·v_i + α·(v_p + Σ w·Δ_i); C, F and x from the grid (APIC).
-                let blended = vp * grid_part + (vs[p] + inc) * alpha;
-                vp_finite &= blended.iter().all(|c| c.is_finite());
-                blended
+            let (vp, b, inc, mut vp_finite) =
+                velocity_and_gradient::<D, FLIP>(ctx, block, inc_block, &wts, s0, s1);
+            if fixed[p] {
+                vs[p] = Vector::zeros();
+                cs[p] = Matrix::zeros();
             } else {
-                vp
+                let c = b * (4.0 / (ctx.dx * ctx.dx));
+                let strain_rate = if SHAPE {
+                    shape_gradient(block, &wts, s0, s1, ctx.dx)
+                } else {
+                    c
+                };
+                (fs[p], flo[p]) = updated_f(fs[p], flo[p], &strain_rate, ctx.dt);
+                cs[p] = c;
+                vs[p] = if FLIP {
+                    // v_p ← (1 − α)·Σ w·v_i + α·(v_p + Σ w·Δ_i); C, F and x from the grid (APIC).
+                    let blended = vp * grid_part + (vs[p] + inc) * alpha;
+                    vp_finite &= blended.iter().all(|c| c.is_finite());
+                    blended
+                } else {
+                    vp
+                };
+                let x = &mut xs[p];
+                for d in 0..D {
+                    x[d] += (ctx.dt * vp[d]) as f64;
+                }
+            }
+            let x = &xs[p];
+            let (next, in_range) = weights_in_range(x, ctx.inv_dx);
+            check_finite(ctx, x, in_range, vp_finite, start + p)?;
+            all_wts[p] = next;
+            // In range, base + 2 cannot overflow, and base ∉ [0, n − 3] is one unsigned comparison
+            // per axis, base ≥ max(n − 2, 0) as u64 (a negative base wraps to a large one); otherwise
+            // the full test decides.
+            // (In 3D as one vector test of all axes, in 2D one branch per axis: the fewer instructions
+            // for each, measured.)
+            let outside = if D == 3 {
+                let mut outside = false;
+                for d in 0..D {
+                    outside |= next.base[d] as u64 >= base_limit[d];
+                }
+                outside
+            } else {
+                (0..D).any(|d| next.base[d] as u64 >= base_limit[d])
             };
-            let x = &mut xs[p];
-            for d in 0..D {
-                x[d] += (ctx.dt * vp[d]) as f64;
+            if !in_range || outside {
+                check_in_domain(ctx, x, &next.base, start + p)?;
             }
-        }
-        let x = &xs[p];
-        let (next, in_range) = weights_in_range(x, ctx.inv_dx);
-        check_finite(ctx, x, in_range, vp_finite, start + p)?;
-        all_wts[p] = next;
-        // In range, base + 2 cannot overflow, and base ∉ [0, n − 3] is one unsigned comparison
-        // per axis, base ≥ max(n − 2, 0) as u64 (a negative base wraps to a large one); otherwise
-        // the full test decides.
-        // (In 3D as one vector test of all axes, in 2D one branch per axis: the fewer instructions
-        // for each, measured.)
-        let outside = if D == 3 {
-            let mut outside = false;
             for d in 0..D {
-                outside |= next.base[d] as u64 >= base_limit[d];
+                lo[d] = lo[d].min(next.base[d]);
+                hi[d] = hi[d].max(next.base[d]);
             }
-            outside
-        } else {
-            (0..D).any(|d| next.base[d] as u64 >= base_limit[d])
-        };
-        if !in_range || outside {
-            check_in_domain(ctx, x, &next.base, start + p)?;
+        }};
+    }
+    // 2D on the AVX2 path: eight particles at a time in lanes where they can (`gather8`), the
+    // loop below for the rest of each batch that cannot.
+    #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+    let lanes = (D == 2 && !FLIP && !SHAPE && ctx.simd == Simd::Avx2)
+        .then(|| gather8::Consts {
+            inv_dx: ctx.inv_dx,
+            dx: ctx.dx,
+            dt: ctx.dt,
+            lo: [lo_g[0], lo_g[D - 1]],
+            dims: [nodes.len() / s0.max(1), s0],
+            base_limit: [base_limit[0], base_limit[D - 1]],
+        })
+        .filter(|k| nodes.len() == k.dims[0] * k.dims[1] && k.fits());
+    // A clamped particle takes the loop below; the test per batch only where the chunk has one.
+    #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+    let any_fixed = lanes.is_some() && fixed.iter().fold(false, |a, &b| a | b);
+    #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+    // SAFETY: AVX2 and FMA are present (`Simd::Avx2` is only chosen where detected).
+    let mut lane_bounds = lanes.as_ref().map(|_| unsafe { gather8::LaneBounds::new() });
+    let mut p = 0;
+    while p < n {
+        #[allow(unused_mut)]
+        let mut end = n;
+        #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+        if let (Some(k), Some(lb)) = (&lanes, &mut lane_bounds) {
+            // SAFETY: AVX2 and FMA are present and `k.fits()`.
+            p = unsafe {
+                gather8::run(k, nodes, xs, vs, cs, fs, flo, all_wts, fixed, any_fixed, p, lb)
+            };
+            // The batch it stopped at (or the last, partial one) goes through the loop below.
+            end = n.min(p + gather8::WIDTH);
         }
-        for d in 0..D {
-            lo[d] = lo[d].min(next.base[d]);
-            hi[d] = hi[d].max(next.base[d]);
+        for p in p..end {
+            gather_one!(p);
         }
+        p = end;
+    }
+    #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+    if let Some(lb) = &lane_bounds {
+        // SAFETY: as above.
+        unsafe { lb.merge_into(&mut lo, &mut hi) };
     }
     Ok((lo, hi))
 }

@@ -1,0 +1,101 @@
+//! The 2D grid-to-particle in lanes (eight particles per AVX register, on CPUs with AVX2) gives the
+//! per-particle path's bits, where batches hold clamped particles, where the last batch is
+//! partial, and where a particle fails in the middle of a batch: the same error, and the same state
+//! left behind. On a CPU without AVX2 both runs take the per-particle path and the test is trivial.
+
+mod common;
+use common::*;
+use magevo_mpm::*;
+
+/// The small 2D walker strip with particles 3, 4 and 21 clamped (two batches with a clamped
+/// particle, the others free) and the last particle removed, so that the count is not a multiple
+/// of eight.
+fn strip() -> (SimParams, Vec<Material>, ParticleSet<2>) {
+    let (params, mats, mut ps) = small_strip_2d(5);
+    for p in [3, 4, 21] {
+        ps.fixed[p] = true;
+    }
+    let n = ps.len();
+    assert!(n % 8 == 0, "the strip has {n} particles");
+    let ps = ps.subset(|p| p + 1 < n);
+    (params, mats, ps)
+}
+
+fn run(simd: Simd, ps: ParticleSet<2>, steps: usize) -> (ParticleSet<2>, Option<String>) {
+    let (params, mats, _) = strip();
+    let mut sim = Simulation::new(params, mats, ps).unwrap();
+    sim.set_simd(simd).unwrap();
+    for _ in 0..steps {
+        let t = sim.time();
+        if let Err(e) = sim.step(&walker_field_2d(t + 0.05)) {
+            return (sim.particles().clone(), Some(e.to_string()));
+        }
+    }
+    (sim.particles().clone(), None)
+}
+
+#[test]
+fn the_lane_gather_gives_the_per_particle_bits_with_clamps_and_a_partial_batch() {
+    let (_, _, ps) = strip();
+    let (lanes, e1) = run(Simd::detect(), ps.clone(), 1500);
+    let (scalar, e2) = run(Simd::Baseline, ps.clone(), 1500);
+    assert_eq!((e1, e2), (None, None));
+    assert!(bit_identical(&lanes, &scalar));
+    // The clamped particles stayed where they were, and the others moved.
+    for p in [3, 4, 21] {
+        assert_eq!(lanes.x[p], ps.x[p]);
+    }
+    assert!(lanes.x[30] != ps.x[30]);
+}
+
+#[test]
+fn a_particle_failing_inside_a_batch_leaves_the_per_particle_state_and_error() {
+    let (_, _, mut ps) = strip();
+    // A non-finite velocity spreads through the nodes of its stencil to the next G2P, where the
+    // first particle in index order that gathers it fails: one in the middle of a batch.
+    ps.v[45][0] = f32::NAN;
+    let (lanes, e1) = run(Simd::detect(), ps.clone(), 10);
+    let (scalar, e2) = run(Simd::Baseline, ps, 10);
+    let e1 = e1.expect("the step fails");
+    assert_eq!(Some(e1.clone()), e2);
+    assert!(e1.contains("velocity"), "{e1}");
+    assert!(bit_identical(&lanes, &scalar));
+}
+
+#[test]
+fn a_particle_leaving_the_domain_inside_a_batch_leaves_the_per_particle_state_and_error() {
+    let (_, _, strip) = strip();
+    // A lone particle inserted as particle 29 (lane 5 of its batch), far from the strip and fast
+    // enough (2.1 mm a step) to leave the 3 mm tall domain in its first step: the batch computes
+    // everything before it finds that, so it must write nothing.
+    let mut ps = strip.subset(|p| p < 29);
+    ps.push(ParticleInit {
+        position: Position::<2>::new(4.5e-3, 1.0e-3),
+        velocity: Vector::<2>::new(0.0, 3000.0),
+        volume: strip.volume[0],
+        density: strip.mass[0] / strip.volume[0],
+        remanence: Vector::<2>::zeros(),
+        material: 0,
+        fixed: false,
+        group: 9,
+    });
+    let rest = strip.subset(|p| p >= 29);
+    for p in 0..rest.len() {
+        ps.push(ParticleInit {
+            position: rest.x[p],
+            velocity: rest.v[p],
+            volume: rest.volume[p],
+            density: rest.mass[p] / rest.volume[p],
+            remanence: rest.remanence[p],
+            material: rest.material[p],
+            fixed: rest.fixed[p],
+            group: rest.group[p],
+        });
+    }
+    let (lanes, e1) = run(Simd::detect(), ps.clone(), 10);
+    let (scalar, e2) = run(Simd::Baseline, ps, 10);
+    let e1 = e1.expect("the step fails");
+    assert_eq!(Some(e1.clone()), e2);
+    assert!(e1.contains("particle 29"), "{e1}");
+    assert!(bit_identical(&lanes, &scalar));
+}
