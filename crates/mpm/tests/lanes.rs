@@ -53,7 +53,7 @@ fn a_particle_failing_inside_a_batch_leaves_the_per_particle_state_and_error() {
     let (_, _, mut ps) = strip();
     // A non-finite velocity spreads through the nodes of its stencil to the next G2P, where the
     // first particle in index order that gathers it fails: one in the middle of a batch.
-    ps.v[45][0] = f32::NAN;
+    ps.v[45][0] = Real::NAN;
     let (lanes, e1) = run(Simd::detect(), ps.clone(), 10);
     let (scalar, e2) = run(Simd::Baseline, ps, 10);
     let e1 = e1.expect("the step fails");
