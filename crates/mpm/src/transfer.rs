@@ -20,6 +20,8 @@ use node4::{add_offset, splat_lane, V4};
 pub(crate) mod flip;
 #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
 mod gather8;
+#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+mod momenta8;
 
 /// Quadratic B-spline weights of one particle.
 #[derive(Debug, Clone, Copy)]
@@ -937,6 +939,8 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
         &particles.material[..n],
     );
     let first = range.start;
+    let wide2d =
+        D == 2 && cfg!(all(target_arch = "x86_64", not(feature = "f64"))) && ctx.simd == Simd::Avx2;
     let out = &mut out[..n - first];
     let bm = ctx.b_over_mu0;
     let mut p = first;
@@ -968,11 +972,22 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
             }
         }
         let zero = lanes::splat(0.0);
+        // A full 2D batch on the AVX2 path moves its particles' data as whole registers
+        // (`momenta8`); the arithmetic is the same.
+        let wide = wide2d && used == WIDTH;
         let mut f: LaneMatrix<D> = [[zero; D]; D];
-        for r in 0..D {
-            for c in 0..D {
-                for l in 0..WIDTH {
-                    f[r][c][l] = fs[idx[l]][(r, c)];
+        if wide {
+            #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+            // SAFETY: AVX2 and FMA are present (`wide2d`); D = 2 and eight particles.
+            {
+                f = unsafe { momenta8::load_matrices(&fs[p..p + WIDTH]) };
+            }
+        } else {
+            for r in 0..D {
+                for c in 0..D {
+                    for l in 0..WIDTH {
+                        f[r][c][l] = fs[idx[l]][(r, c)];
+                    }
                 }
             }
         }
@@ -990,15 +1005,44 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
         let mut fxdx = [zero; D];
         let mut mass = zero;
         let mut vscale = zero;
-        for l in 0..WIDTH {
-            let i = idx[l];
-            for d in 0..D {
-                br[d][l] = rem[i][d];
-                v[d][l] = vs[i][d];
-                fxdx[d][l] = wts[i].fx[d] * ctx.dx;
+        // The batch's C, gathered once where the wide loads apply or the viscous stress reads
+        // its transpose too; otherwise each entry is gathered where it is used (gathering it up
+        // front cost 3% of the pass).
+        let mut cm: Option<LaneMatrix<D>> = None;
+        if wide {
+            #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+            // SAFETY: as for F above.
+            unsafe {
+                let r = p..p + WIDTH;
+                br = momenta8::load_vectors(&rem[r.clone()]);
+                v = momenta8::load_vectors(&vs[r.clone()]);
+                let fx = momenta8::load_fx(&wts[r.clone()]);
+                for d in 0..D {
+                    fxdx[d] = lanes::mul(fx[d], lanes::splat(ctx.dx));
+                }
+                mass = momenta8::load_lanes(&masses[r.clone()]);
+                vscale = lanes::mul(
+                    lanes::splat(stress_scale),
+                    momenta8::load_lanes(&volumes[r.clone()]),
+                );
+                cm = Some(momenta8::load_matrices(&cs[r]));
             }
-            mass[l] = masses[i];
-            vscale[l] = stress_scale * volumes[i];
+        } else {
+            for l in 0..WIDTH {
+                let i = idx[l];
+                for d in 0..D {
+                    br[d][l] = rem[i][d];
+                    v[d][l] = vs[i][d];
+                    fxdx[d][l] = wts[i].fx[d] * ctx.dx;
+                }
+                mass[l] = masses[i];
+                vscale[l] = stress_scale * volumes[i];
+            }
+            if VISCOUS {
+                cm = Some(std::array::from_fn(|r| {
+                    std::array::from_fn(|c| std::array::from_fn(|l| cs[idx[l]][(r, c)]))
+                }));
+            }
         }
         // F·B̃_r, then A = (P·Fᵀ − (B/μ0) ⊗ (F·B̃_r))·(scale·V) + m·C.
         let mut fbr = [zero; D];
@@ -1009,13 +1053,6 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
             }
             fbr[r] = s;
         }
-        // The batch's C gathered once where the viscous stress reads its transpose too; without
-        // it each entry is gathered where it is used (gathering it up front cost 3% of the pass).
-        let cm: Option<LaneMatrix<D>> = VISCOUS.then(|| {
-            std::array::from_fn(|r| {
-                std::array::from_fn(|c| std::array::from_fn(|l| cs[idx[l]][(r, c)]))
-            })
-        });
         let mut affine: LaneMatrix<D> = [[zero; D]; D];
         for r in 0..D {
             for c in 0..D {
@@ -1037,7 +1074,7 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
                 affine[r][c] = lanes::add(lanes::mul(s, vscale), lanes::mul(cc, mass));
             }
         }
-        if let Some(cm) = &cm {
+        if let (true, Some(cm)) = (VISCOUS, &cm) {
             // Kirchhoff's viscous stress J·η·(C + Cᵀ), times the same scale.
             viscous_affine(
                 &mut affine,
@@ -1052,6 +1089,7 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
             &fxdx,
             mass,
             ctx.dx,
+            wide,
             &mut out[p - first..p - first + used],
         );
         p += used;
@@ -1077,7 +1115,8 @@ fn viscous_affine<const D: usize>(
 }
 
 /// The [`ParticleMomentum`] of each used lane (`out.len()` of them) from its affine momentum A,
-/// velocity v, mass and fx·dx: q = m·v − A·(fx·dx), and column d of A times dx.
+/// velocity v, mass and fx·dx: q = m·v − A·(fx·dx), and column d of A times dx; where `wide` (a
+/// full 2D batch on the AVX2 path) stored as whole registers by `momenta8`.
 #[inline(always)]
 fn lane_momenta<const D: usize>(
     affine: &lanes::LaneMatrix<D>,
@@ -1085,6 +1124,7 @@ fn lane_momenta<const D: usize>(
     fxdx: &[lanes::Lanes; D],
     mass: lanes::Lanes,
     dx: Real,
+    wide: bool,
     out: &mut [ParticleMomentum],
 ) {
     let zero = lanes::splat(0.0);
@@ -1102,6 +1142,14 @@ fn lane_momenta<const D: usize>(
         for r in 0..D {
             col[c][r] = lanes::mul(affine[r][c], dx);
         }
+    }
+    if wide {
+        #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+        // SAFETY: `wide` only for a full 2D batch on the AVX2 path.
+        unsafe {
+            momenta8::store_momenta(&q, &col, &mass, out)
+        };
+        return;
     }
     // At most WIDTH lanes, which LLVM then knows: no bounds checks on the lane arrays.
     let used = out.len().min(lanes::WIDTH);

@@ -1,7 +1,8 @@
-//! The 2D grid-to-particle in lanes (eight particles per AVX register, on CPUs with AVX2) gives the
-//! per-particle path's bits, where batches hold clamped particles, where the last batch is
-//! partial, and where a particle fails in the middle of a batch: the same error, and the same state
-//! left behind. On a CPU without AVX2 both runs take the per-particle path and the test is trivial.
+//! The 2D passes that move eight particles per AVX register (on CPUs with AVX2: grid-to-particle,
+//! and the stress pass's loads and stores) give the per-particle path's bits: where batches hold
+//! clamped particles, where the last batch is partial, where a particle fails in the middle of a
+//! batch (the same error, and the same state left behind), with a viscosity, and in a body of two
+//! materials. On a CPU without AVX2 both runs take the baseline path and the tests are trivial.
 
 mod common;
 use common::*;
@@ -23,6 +24,16 @@ fn strip() -> (SimParams, Vec<Material>, ParticleSet<2>) {
 
 fn run(simd: Simd, ps: ParticleSet<2>, steps: usize) -> (ParticleSet<2>, Option<String>) {
     let (params, mats, _) = strip();
+    run_with(simd, params, mats, ps, steps)
+}
+
+fn run_with(
+    simd: Simd,
+    params: SimParams,
+    mats: Vec<Material>,
+    ps: ParticleSet<2>,
+    steps: usize,
+) -> (ParticleSet<2>, Option<String>) {
     let mut sim = Simulation::new(params, mats, ps).unwrap();
     sim.set_simd(simd).unwrap();
     for _ in 0..steps {
@@ -98,4 +109,24 @@ fn a_particle_leaving_the_domain_inside_a_batch_leaves_the_per_particle_state_an
     assert_eq!(Some(e1.clone()), e2);
     assert!(e1.contains("particle 29"), "{e1}");
     assert!(bit_identical(&lanes, &scalar));
+}
+
+#[test]
+fn the_wide_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials() {
+    let (mut params, mut mats, mut ps) = strip();
+    params.viscosity = 1.0;
+    // A stiffer second elastomer for particles 10..13 (a batch of mixed materials) and 40..48 (a
+    // whole batch of it).
+    mats.push(Material::NeoHookean(NeoHookean::new(40000.0, 20.0 * 40000.0)));
+    for p in (10..13).chain(40..48) {
+        ps.material[p] = 1;
+    }
+    let (lanes, e1) = run_with(Simd::detect(), params.clone(), mats.clone(), ps.clone(), 1500);
+    let (scalar, e2) = run_with(Simd::Baseline, params.clone(), mats.clone(), ps.clone(), 1500);
+    assert_eq!((e1, e2), (None, None));
+    assert!(bit_identical(&lanes, &scalar));
+    // The viscosity acted: without it the run ends elsewhere.
+    params.viscosity = 0.0;
+    let (elastic, _) = run_with(Simd::detect(), params, mats, ps, 1500);
+    assert!(!bit_identical(&elastic, &lanes));
 }

@@ -147,7 +147,7 @@ unsafe fn axis_weights(lo: __m256d, hi: __m256d, inv_dx: f64) -> (AxisWeights, b
 /// The in-half 4×4 transpose, which is its own inverse.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn transpose4(m: [__m256; 4]) -> [__m256; 4] {
+pub(super) unsafe fn transpose4(m: [__m256; 4]) -> [__m256; 4] {
     let t0 = _mm256_unpacklo_ps(m[0], m[1]);
     let t1 = _mm256_unpackhi_ps(m[0], m[1]);
     let t2 = _mm256_unpacklo_ps(m[2], m[3]);
