@@ -21,6 +21,8 @@ pub(crate) mod flip;
 #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
 mod gather8;
 #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+mod finish8;
+#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
 mod momenta8;
 
 /// Quadratic B-spline weights of one particle.
@@ -1786,12 +1788,24 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
             base_limit: [base_limit[0], base_limit[D - 1]],
         })
         .filter(|k| nodes.len() == k.dims[0] * k.dims[1] && k.fits());
+    // 3D on the AVX2 path: the stencil sums per particle, the rest eight at a time (`finish8`).
+    #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+    let lanes3 = (D == 3 && !FLIP && !SHAPE && ctx.simd == Simd::Avx2)
+        .then(|| finish8::Consts {
+            inv_dx: ctx.inv_dx,
+            dx: ctx.dx,
+            dt: ctx.dt,
+            base_limit: std::array::from_fn(|d| base_limit[d.min(D - 1)]),
+        })
+        .filter(finish8::Consts::fits);
     // A clamped particle takes the loop below; the test per batch only where the chunk has one.
     #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
-    let any_fixed = lanes.is_some() && fixed.iter().fold(false, |a, &b| a | b);
+    let any_fixed =
+        (lanes.is_some() || lanes3.is_some()) && fixed.iter().fold(false, |a, &b| a | b);
     #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
     // SAFETY: AVX2 and FMA are present (`Simd::Avx2` is only chosen where detected).
-    let mut lane_bounds = lanes.as_ref().map(|_| unsafe { gather8::LaneBounds::new() });
+    let mut lane_bounds = (lanes.is_some() || lanes3.is_some())
+        .then(|| unsafe { gather8::LaneBounds::new() });
     let mut p = 0;
     while p < n {
         #[allow(unused_mut)]
@@ -1804,6 +1818,39 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
             };
             // The batch it stopped at (or the last, partial one) goes through the loop below.
             end = n.min(p + gather8::WIDTH);
+        }
+        #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+        if let (Some(k), Some(lb)) = (&lanes3, &mut lane_bounds) {
+            const W: usize = finish8::WIDTH;
+            while p + W <= n && !(any_fixed && fixed[p..p + W].contains(&true)) {
+                let mut sums = [[V4::zero(); 4]; W];
+                for (l, s) in sums.iter_mut().enumerate() {
+                    let wts = &all_wts[p + l];
+                    let block = stencil_block(nodes, grid_index(&wts.base, lo_g, strides), span);
+                    let (vp, t, _) = stencil_sums::<D, false>(block, &[], wts, s0, s1);
+                    *s = [vp, t[0], t[1], t[2]];
+                }
+                let r = p..p + W;
+                // SAFETY: AVX2 and FMA are present and `k.fits()`; D = 3 and eight particles.
+                let done = unsafe {
+                    finish8::batch(
+                        k,
+                        &sums,
+                        &mut xs[r.clone()],
+                        &mut vs[r.clone()],
+                        &mut cs[r.clone()],
+                        &mut fs[r.clone()],
+                        &mut flo[r.clone()],
+                        &mut all_wts[r],
+                        lb,
+                    )
+                };
+                if !done {
+                    break;
+                }
+                p += W;
+            }
+            end = n.min(p + W);
         }
         for p in p..end {
             gather_one!(p);
@@ -1884,6 +1931,32 @@ fn velocity_and_gradient<const D: usize, const FLIP: bool>(
     s0: usize,
     s1: usize,
 ) -> (Vector<D>, Matrix<D>, Vector<D>, bool) {
+    let (vp, t, inc) = stencil_sums::<D, FLIP>(block, inc_block, wts, s0, s1);
+    let vp_finite = vp.finite_lanes() & ((1 << D) - 1) == (1 << D) - 1;
+    let vp = vp.to_array();
+    let t = t.map(V4::to_array);
+    let vp = Vector::<D>::from_fn(|d, _| vp[d]);
+    let inc = inc.to_array();
+    let inc = Vector::<D>::from_fn(|d, _| inc[d]);
+    let mut b = Matrix::<D>::zeros();
+    for d in 0..D {
+        for r in 0..D {
+            b[(r, d)] = (t[d][r] - vp[r] * wts.fx[d]) * ctx.dx;
+        }
+    }
+    (vp, b, inc, vp_finite)
+}
+
+/// The sums of [`velocity_and_gradient`] over the stencil: v_p = Σ w·v_i, t_d = Σ w·v_i·o_d per
+/// axis d (o the node's offset in the stencil), and where `FLIP` Σ w·Δ_i, as node vectors.
+#[inline(always)]
+fn stencil_sums<const D: usize, const FLIP: bool>(
+    block: &[Node],
+    inc_block: &[Node],
+    wts: &Weights<D>,
+    s0: usize,
+    s1: usize,
+) -> (V4, [V4; 3], V4) {
     let nk = third_axis_len(D);
     let wk = third_axis_weights(&wts.w);
     let wk4 = V4::load(&[wk[0], wk[1], wk[2], 0.0]);
@@ -1939,19 +2012,7 @@ fn velocity_and_gradient<const D: usize, const FLIP: bool>(
         vp = if i == 0 { si } else { vp.add(si) };
         t[0] = add_offset(t[0], si, i);
     }
-    let vp_finite = vp.finite_lanes() & ((1 << D) - 1) == (1 << D) - 1;
-    let vp = vp.to_array();
-    let t = t.map(V4::to_array);
-    let vp = Vector::<D>::from_fn(|d, _| vp[d]);
-    let inc = inc.to_array();
-    let inc = Vector::<D>::from_fn(|d, _| inc[d]);
-    let mut b = Matrix::<D>::zeros();
-    for d in 0..D {
-        for r in 0..D {
-            b[(r, d)] = (t[d][r] - vp[r] * wts.fx[d]) * ctx.dx;
-        }
-    }
-    (vp, b, inc, vp_finite)
+    (vp, t, inc)
 }
 
 /// Σ v_i ⊗ ∇w_i(x_p) over the particle's stencil (`block`, strides `s0` and `s1` as in

@@ -1,8 +1,9 @@
-//! The 2D passes that move eight particles per AVX register (on CPUs with AVX2: grid-to-particle,
-//! and the stress pass's loads and stores) give the per-particle path's bits: where batches hold
-//! clamped particles, where the last batch is partial, where a particle fails in the middle of a
-//! batch (the same error, and the same state left behind), with a viscosity, and in a body of two
-//! materials. On a CPU without AVX2 both runs take the baseline path and the tests are trivial.
+//! The passes that move eight particles per AVX register (on CPUs with AVX2: the 2D
+//! grid-to-particle, the 3D one after the stencil sums, and the 2D stress pass's loads and stores)
+//! give the per-particle path's bits: where batches hold clamped particles, where the last batch is
+//! partial, where a particle fails in the middle of a batch (the same error, and the same state left
+//! behind), with a viscosity, and in a body of two materials. On a CPU without AVX2 both runs take
+//! the baseline path and the tests are trivial.
 
 mod common;
 use common::*;
@@ -129,4 +130,90 @@ fn the_wide_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials() 
     params.viscosity = 0.0;
     let (elastic, _) = run_with(Simd::detect(), params, mats, ps, 1500);
     assert!(!bit_identical(&elastic, &lanes));
+}
+
+/// A 3D block of 12 × 12 × 4 particles on the floor under gravity and a field in the y–z plane,
+/// particles 3, 4 and 100 clamped, and a lone particle inserted as particle 29 that leaves the
+/// 2 mm tall domain in its first step where `leaving`; 577 particles (a partial last batch).
+fn block_3d(leaving: bool) -> (SimParams, Vec<Material>, ParticleSet<3>) {
+    let dx = 1e-4;
+    let mut params = quiet_params::<3>(dx, 30, 7e-7);
+    params.domain_nodes = vec![30, 30, 20];
+    params.gravity = vec![0.0, 0.0, -9.81];
+    params.damping = 180.0;
+    let mut block = ParticleSet::<3>::new();
+    push_block(
+        &mut block,
+        &BlockSpec::<3> {
+            lo: [1.2e-3, 1.2e-3, 0.12e-3],
+            size: [0.6e-3, 0.6e-3, 0.2e-3],
+            spacing: 0.5 * dx,
+            density: 1860.0,
+            remanence: [0.0, 0.0778, 0.0],
+            material: 0,
+            group: 0,
+        },
+    );
+    for p in [3, 4, 100] {
+        block.fixed[p] = true;
+    }
+    let init = |ps: &ParticleSet<3>, p: usize| ParticleInit {
+        position: ps.x[p],
+        velocity: ps.v[p],
+        volume: ps.volume[p],
+        density: ps.mass[p] / ps.volume[p],
+        remanence: ps.remanence[p],
+        material: ps.material[p],
+        fixed: ps.fixed[p],
+        group: ps.group[p],
+    };
+    let mut ps = ParticleSet::<3>::new();
+    for p in 0..block.len() {
+        if p == 29 {
+            ps.push(ParticleInit {
+                position: Position::<3>::new(0.5e-3, 2.4e-3, 1.0e-3),
+                velocity: Vector::<3>::new(0.0, 0.0, if leaving { 3000.0 } else { 0.0 }),
+                remanence: Vector::<3>::zeros(),
+                group: 9,
+                ..init(&block, 0)
+            });
+        }
+        ps.push(init(&block, p));
+    }
+    (params, vec![walker_material()], ps)
+}
+
+fn run_3d(simd: Simd, leaving: bool, steps: usize) -> (ParticleSet<3>, Option<String>) {
+    let (params, mats, ps) = block_3d(leaving);
+    let mut sim = Simulation::new(params, mats, ps).unwrap();
+    sim.set_simd(simd).unwrap();
+    for _ in 0..steps {
+        let t = sim.time();
+        let b = walker_field_2d(t + 0.05);
+        if let Err(e) = sim.step(&Vector::<3>::new(0.0, b[0], b[1])) {
+            return (sim.particles().clone(), Some(e.to_string()));
+        }
+    }
+    (sim.particles().clone(), None)
+}
+
+#[test]
+fn the_3d_lane_gather_gives_the_per_particle_bits_with_clamps_and_a_partial_batch() {
+    let (lanes, e1) = run_3d(Simd::detect(), false, 300);
+    let (scalar, e2) = run_3d(Simd::Baseline, false, 300);
+    assert_eq!((e1, e2), (None, None));
+    assert!(bit_identical(&lanes, &scalar));
+    let (_, _, start) = block_3d(false);
+    assert_eq!(lanes.x[101], start.x[101], "a clamped particle moved");
+    assert!(lanes.x[200] != start.x[200]);
+}
+
+#[test]
+fn a_3d_particle_leaving_the_domain_inside_a_batch_leaves_the_per_particle_state_and_error() {
+    let (lanes, e1) = run_3d(Simd::detect(), true, 10);
+    let (scalar, e2) = run_3d(Simd::Baseline, true, 10);
+    let e1 = e1.expect("the step fails");
+    assert_eq!(Some(e1.clone()), e2);
+    assert!(e1.contains("particle 29"), "{e1}");
+    assert!(bit_identical(&lanes, &scalar));
 }

@@ -58,10 +58,11 @@ impl Consts {
     }
 }
 
-/// The smallest and largest stencil base per axis of the batches done so far, in lanes.
+/// The smallest and largest stencil base per axis of the batches done so far, in lanes (the
+/// third axis unused in 2D).
 pub(super) struct LaneBounds {
-    lo: [__m256i; 2],
-    hi: [__m256i; 2],
+    pub lo: [__m256i; 3],
+    pub hi: [__m256i; 3],
 }
 
 impl LaneBounds {
@@ -69,15 +70,15 @@ impl LaneBounds {
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn new() -> Self {
         Self {
-            lo: [_mm256_set1_epi32(i32::MAX); 2],
-            hi: [_mm256_set1_epi32(i32::MIN); 2],
+            lo: [_mm256_set1_epi32(i32::MAX); 3],
+            hi: [_mm256_set1_epi32(i32::MIN); 3],
         }
     }
 
-    /// Merges the lanes into `lo` and `hi`.
+    /// Merges the lanes into `lo` and `hi` (the first `lo.len()` axes).
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn merge_into(&self, lo: &mut [i64], hi: &mut [i64]) {
-        for d in 0..2 {
+        for d in 0..lo.len() {
             let mut l = [0i32; WIDTH];
             let mut h = [0i32; WIDTH];
             _mm256_storeu_si256(l.as_mut_ptr() as *mut __m256i, self.lo[d]);
@@ -92,17 +93,18 @@ impl LaneBounds {
 
 /// The stencil of one axis for eight particles, as `weights_in_range` computes it.
 #[derive(Clone, Copy)]
-struct AxisWeights {
-    base: __m256i,
-    fx: __m256,
-    w: [__m256; 3],
+pub(super) struct AxisWeights {
+    pub base: __m256i,
+    pub fx: __m256,
+    pub w: [__m256; 3],
 }
 
-/// One axis of `weights_in_range` on eight positions (`lo` and `hi` the f64 halves, particles
-/// 0, 2, 4, 6 and 1, 3, 5, 7), and whether all are in its fast range |x/dx − 0.5| < 10⁹.
+/// One axis of `weights_in_range` on eight positions (`lo` and `hi` the f64 halves: here
+/// particles 0, 2, 4, 6 and 1, 3, 5, 7, in `finish8` 0–3 and 4–7), and whether all are in its
+/// fast range |x/dx − 0.5| < 10⁹.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn axis_weights(lo: __m256d, hi: __m256d, inv_dx: f64) -> (AxisWeights, bool) {
+pub(super) unsafe fn axis_weights(lo: __m256d, hi: __m256d, inv_dx: f64) -> (AxisWeights, bool) {
     let half = |x: __m256d| {
         let xs = _mm256_mul_pd(x, _mm256_set1_pd(inv_dx));
         let v = _mm256_sub_pd(xs, _mm256_set1_pd(0.5));

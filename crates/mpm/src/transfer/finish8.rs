@@ -1,0 +1,294 @@
+//! The 3D grid-to-particle after the stencil sums, eight particles per AVX register (the AVX2
+//! path).
+//!
+//! In 3D the stencil's 27 nodes fill SSE registers well, one node vector per load, so the sums stay
+//! per particle (`stencil_sums`). What follows them (B and C, the compensated F update, the
+//! position update, the next step's weights, the tests, the bounding box) is a few scalars per
+//! particle and ran at a fraction of a register; here it runs on the eight particles of a batch at
+//! once, with their sums, F, its remainder and x transposed into lanes and the results transposed
+//! back. Each lane does the per-particle path's operations in the same order (no fused
+//! multiply-add), so the bits are the same. As in `gather8`, a batch is all-or-nothing: the tests
+//! (finite velocity, positions in range and inside the domain) need only v_p and come first, in
+//! registers; a batch that fails one is left to the per-particle path, which produces the same
+//! state and error as before. Once they pass, each result is stored as soon as it is known, which
+//! keeps fewer registers live than storing at the end.
+
+use super::gather8::{axis_weights, transpose4, AxisWeights, LaneBounds};
+use super::node4::V4;
+use super::Weights;
+use crate::math::{Matrix, Position, Vector};
+use core::arch::x86_64::*;
+
+/// Particles per batch.
+pub(super) const WIDTH: usize = 8;
+
+/// What every batch shares.
+pub(super) struct Consts {
+    pub inv_dx: f64,
+    pub dx: f32,
+    pub dt: f32,
+    /// The first stencil base per axis that leaves the domain, max(n − 2, 0).
+    pub base_limit: [u64; 3],
+}
+
+impl Consts {
+    /// True where the domain's stencil bases fit the lanes' i32 comparison.
+    pub fn fits(&self) -> bool {
+        self.base_limit.iter().all(|&b| (1..1 << 31).contains(&b))
+    }
+}
+
+/// One particle's stencil sums: v_p, t_0, t_1 and t_2 (see `stencil_sums`).
+pub(super) type Sums = [V4; 4];
+
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn lanes_f(a: __m256) -> [f32; WIDTH] {
+    let mut out = [0.0; WIDTH];
+    _mm256_storeu_ps(out.as_mut_ptr(), a);
+    out
+}
+
+/// The 8×8 transpose: `out[j]` lane i = `r[i]` lane j.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
+    let t = [
+        _mm256_unpacklo_ps(r[0], r[1]),
+        _mm256_unpackhi_ps(r[0], r[1]),
+        _mm256_unpacklo_ps(r[2], r[3]),
+        _mm256_unpackhi_ps(r[2], r[3]),
+        _mm256_unpacklo_ps(r[4], r[5]),
+        _mm256_unpackhi_ps(r[4], r[5]),
+        _mm256_unpacklo_ps(r[6], r[7]),
+        _mm256_unpackhi_ps(r[6], r[7]),
+    ];
+    // t[0..4] from rows 0–3, t[4..8] from rows 4–7.
+    let u = [
+        _mm256_shuffle_ps::<0x44>(t[0], t[2]),
+        _mm256_shuffle_ps::<0xEE>(t[0], t[2]),
+        _mm256_shuffle_ps::<0x44>(t[1], t[3]),
+        _mm256_shuffle_ps::<0xEE>(t[1], t[3]),
+        _mm256_shuffle_ps::<0x44>(t[4], t[6]),
+        _mm256_shuffle_ps::<0xEE>(t[4], t[6]),
+        _mm256_shuffle_ps::<0x44>(t[5], t[7]),
+        _mm256_shuffle_ps::<0xEE>(t[5], t[7]),
+    ];
+    [
+        _mm256_permute2f128_ps::<0x20>(u[0], u[4]),
+        _mm256_permute2f128_ps::<0x20>(u[1], u[5]),
+        _mm256_permute2f128_ps::<0x20>(u[2], u[6]),
+        _mm256_permute2f128_ps::<0x20>(u[3], u[7]),
+        _mm256_permute2f128_ps::<0x31>(u[0], u[4]),
+        _mm256_permute2f128_ps::<0x31>(u[1], u[5]),
+        _mm256_permute2f128_ps::<0x31>(u[2], u[6]),
+        _mm256_permute2f128_ps::<0x31>(u[3], u[7]),
+    ]
+}
+
+/// Offsets of eight consecutive particles' first entry, in f32, for strided gathers.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn strided(stride: i32) -> __m256i {
+    _mm256_mullo_epi32(
+        _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+        _mm256_set1_epi32(stride),
+    )
+}
+
+/// The nine entries (column-major) of eight consecutive 3×3 matrices, in lanes.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn load_matrices(m: &[Matrix<3>]) -> [__m256; 9] {
+    let p = m.as_ptr() as *const f32;
+    // Entries 0–7 of particle l are the eight f32 from 9·l; entry 8 by a gather.
+    let e = transpose8(std::array::from_fn(|l| _mm256_loadu_ps(p.add(9 * l))));
+    let last = _mm256_i32gather_ps::<4>(p.add(8), strided(9));
+    [e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], last]
+}
+
+/// Writes the lanes of [`load_matrices`] back.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn store_matrices(m: &mut [Matrix<3>], e: &[__m256; 9]) {
+    let p = m.as_mut_ptr() as *mut f32;
+    let rows = transpose8([e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7]]);
+    let last = lanes_f(e[8]);
+    for l in 0..WIDTH {
+        _mm256_storeu_ps(p.add(9 * l), rows[l]);
+        *p.add(9 * l + 8) = last[l];
+    }
+}
+
+/// Whether every lane of `b` is below `limit` as an unsigned number (limit ≥ 1).
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn below(b: __m256i, limit: u64) -> bool {
+    let top = _mm256_set1_epi32((limit - 1) as i32);
+    _mm256_movemask_epi8(_mm256_cmpeq_epi32(_mm256_max_epu32(b, top), top)) == -1
+}
+
+/// Completes grid-to-particle for the eight particles of the slices (all free), whose stencil
+/// sums are `sums`; true if done, false (nothing written) where the batch must take the scalar
+/// path.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, [`Consts::fits`] must hold, `D` = 3, and every slice holds
+/// eight particles.
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn batch<const D: usize>(
+    k: &Consts,
+    sums: &[Sums; WIDTH],
+    x: &mut [Position<D>],
+    v: &mut [Vector<D>],
+    c: &mut [Matrix<D>],
+    f: &mut [Matrix<D>],
+    f_lo: &mut [Matrix<D>],
+    wts: &mut [Weights<D>],
+    bounds: &mut LaneBounds,
+) -> bool {
+    assert!(D == 3 && x.len() == WIDTH && v.len() == WIDTH && c.len() == WIDTH);
+    assert!(f.len() == WIDTH && f_lo.len() == WIDTH && wts.len() == WIDTH);
+    // SAFETY (layout): a Position<3> is three f64, a Vector<3> three f32, a Matrix<3> nine f32
+    // column-major, contiguous (nalgebra's array storage).
+    let as3 = |m: &mut [Matrix<D>]| {
+        std::slice::from_raw_parts_mut(m.as_mut_ptr() as *mut Matrix<3>, WIDTH)
+    };
+    let (c, f, f_lo) = (as3(c), as3(f), as3(f_lo));
+
+    // The sums: quantity q of particles l and l + 4 in one register, transposed to components.
+    let sum_lanes: [[__m256; 4]; 4] = std::array::from_fn(|q| {
+        transpose4(std::array::from_fn(|l| {
+            _mm256_set_m128(sums[l + 4][q].raw(), sums[l][q].raw())
+        }))
+    });
+    let [vp, t0, t1, t2] = sum_lanes;
+    let t = [t0, t1, t2];
+    let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    for d in 0..3 {
+        let ok = _mm256_cmp_ps::<_CMP_LT_OQ>(
+            _mm256_and_ps(vp[d], abs_mask),
+            _mm256_set1_ps(f32::INFINITY),
+        );
+        if _mm256_movemask_ps(ok) != 0xff {
+            return false;
+        }
+    }
+
+    // fx of the current weights, from the cache.
+    let wstride = (std::mem::size_of::<Weights<3>>() / 4) as i32;
+    let fx: [__m256; 3] = std::array::from_fn(|d| {
+        let first: *const f32 = &wts[0].fx[d];
+        _mm256_i32gather_ps::<4>(first, strided(wstride))
+    });
+
+    // x += dt·v_p (the product in f32, the sum in f64), particles 0–3 and 4–7 per axis.
+    let dt = _mm256_set1_ps(k.dt);
+    let xp = x.as_mut_ptr() as *mut f64;
+    let xi = |first: i32| _mm_setr_epi32(first, first + 3, first + 6, first + 9);
+    let mut pos: [[__m256d; 2]; 3] = std::array::from_fn(|d| {
+        [
+            _mm256_i32gather_pd::<8>(xp.add(d), xi(0)),
+            _mm256_i32gather_pd::<8>(xp.add(d), xi(12)),
+        ]
+    });
+    for d in 0..3 {
+        let step = _mm256_mul_ps(dt, vp[d]);
+        pos[d][0] = _mm256_add_pd(pos[d][0], _mm256_cvtps_pd(_mm256_castps256_ps128(step)));
+        pos[d][1] = _mm256_add_pd(pos[d][1], _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(step)));
+    }
+
+    // The next step's weights: in range, and inside the domain.
+    let mut next = [None::<AxisWeights>; 3];
+    for d in 0..3 {
+        let (w, ok) = axis_weights(pos[d][0], pos[d][1], k.inv_dx);
+        if !(ok && below(w.base, k.base_limit[d])) {
+            return false;
+        }
+        next[d] = Some(w);
+    }
+    let next = next.map(|w| w.expect("set above"));
+
+    // Everything holds: from here on each result is stored as soon as it is known.
+    // v: (x, y, z, 0) of particles l and l + 4 per register; each 16-byte store also writes the
+    // next particle's x, which its own store then overwrites (the last one stores 12 bytes).
+    let vrows = transpose4([vp[0], vp[1], vp[2], _mm256_setzero_ps()]);
+    let vptr = v.as_mut_ptr() as *mut f32;
+    for l in 0..WIDTH {
+        let r = vrows[l % 4];
+        let half = if l < 4 {
+            _mm256_castps256_ps128(r)
+        } else {
+            _mm256_extractf128_ps::<1>(r)
+        };
+        if l + 1 < WIDTH {
+            _mm_storeu_ps(vptr.add(3 * l), half);
+        } else {
+            _mm_storel_pd(vptr.add(3 * l) as *mut f64, _mm_castps_pd(half));
+            *vptr.add(3 * l + 2) = _mm_cvtss_f32(_mm_movehl_ps(half, half));
+        }
+    }
+    for (d, axis) in pos.iter().enumerate() {
+        let mut lanes = [0.0f64; WIDTH];
+        _mm256_storeu_pd(lanes.as_mut_ptr(), axis[0]);
+        _mm256_storeu_pd(lanes.as_mut_ptr().add(4), axis[1]);
+        for (l, &value) in lanes.iter().enumerate() {
+            *xp.add(3 * l + d) = value;
+        }
+    }
+    // The weights cache, particle by particle.
+    let lanes_i = |a: __m256i| {
+        let mut out = [0i32; WIDTH];
+        _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, a);
+        out
+    };
+    let base = next.map(|a| lanes_i(a.base));
+    let fxs = next.map(|a| lanes_f(a.fx));
+    let ws = next.map(|a| a.w.map(|w| lanes_f(w)));
+    for (l, w) in wts.iter_mut().enumerate() {
+        *w = Weights {
+            base: std::array::from_fn(|d| base[d][l] as i64),
+            fx: Vector::<D>::from_fn(|d, _| fxs[d][l]),
+            w: std::array::from_fn(|d| [ws[d][0][l], ws[d][1][l], ws[d][2][l]]),
+        };
+    }
+    for d in 0..3 {
+        bounds.lo[d] = _mm256_min_epi32(bounds.lo[d], next[d].base);
+        bounds.hi[d] = _mm256_max_epi32(bounds.hi[d], next[d].base);
+    }
+    // B = dx·(t_d − v_p·fx_d), C = B·4/dx², entry r + 3·d.
+    let dx = _mm256_set1_ps(k.dx);
+    let c_scale = _mm256_set1_ps(4.0 / (k.dx * k.dx));
+    let cm: [__m256; 9] = std::array::from_fn(|e| {
+        let (r, d) = (e % 3, e / 3);
+        let b = _mm256_mul_ps(_mm256_sub_ps(t[d][r], _mm256_mul_ps(vp[r], fx[d])), dx);
+        _mm256_mul_ps(b, c_scale)
+    });
+
+    store_matrices(c, &cm);
+
+    // F ← F + (dt·C)·F, the product summed as nalgebra's ((p0 + p1) + p2), then `updated_f`'s
+    // compensated sum.
+    let fm = load_matrices(f);
+    let lo_m = load_matrices(f_lo);
+    let cd: [__m256; 9] = std::array::from_fn(|e| _mm256_mul_ps(cm[e], dt));
+    let mut f_new = fm;
+    let mut lo_new = lo_m;
+    for j in 0..3 {
+        for r in 0..3 {
+            let e = r + 3 * j;
+            let p0 = _mm256_mul_ps(cd[r], fm[3 * j]);
+            let p1 = _mm256_mul_ps(cd[r + 3], fm[3 * j + 1]);
+            let p2 = _mm256_mul_ps(cd[r + 6], fm[3 * j + 2]);
+            let inc = _mm256_add_ps(_mm256_add_ps(p0, p1), p2);
+            let y = _mm256_add_ps(inc, lo_m[e]);
+            f_new[e] = _mm256_add_ps(fm[e], y);
+            lo_new[e] = _mm256_sub_ps(y, _mm256_sub_ps(f_new[e], fm[e]));
+        }
+    }
+
+    store_matrices(f, &f_new);
+    store_matrices(f_lo, &lo_new);
+    true
+}
