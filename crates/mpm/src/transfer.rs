@@ -941,8 +941,7 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
         &particles.material[..n],
     );
     let first = range.start;
-    let wide2d =
-        D == 2 && cfg!(all(target_arch = "x86_64", not(feature = "f64"))) && ctx.simd == Simd::Avx2;
+    let wide_path = cfg!(all(target_arch = "x86_64", not(feature = "f64"))) && ctx.simd == Simd::Avx2;
     let out = &mut out[..n - first];
     let bm = ctx.b_over_mu0;
     let mut p = first;
@@ -974,13 +973,13 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
             }
         }
         let zero = lanes::splat(0.0);
-        // A full 2D batch on the AVX2 path moves its particles' data as whole registers
+        // A full batch on the AVX2 path moves its particles' data as whole registers
         // (`momenta8`); the arithmetic is the same.
-        let wide = wide2d && used == WIDTH;
+        let wide = wide_path && used == WIDTH;
         let mut f: LaneMatrix<D> = [[zero; D]; D];
         if wide {
             #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
-            // SAFETY: AVX2 and FMA are present (`wide2d`); D = 2 and eight particles.
+            // SAFETY: AVX2 and FMA are present (`wide_path`), and eight particles.
             {
                 f = unsafe { momenta8::load_matrices(&fs[p..p + WIDTH]) };
             }
@@ -1118,7 +1117,7 @@ fn viscous_affine<const D: usize>(
 
 /// The [`ParticleMomentum`] of each used lane (`out.len()` of them) from its affine momentum A,
 /// velocity v, mass and fx·dx: q = m·v − A·(fx·dx), and column d of A times dx; where `wide` (a
-/// full 2D batch on the AVX2 path) stored as whole registers by `momenta8`.
+/// full batch on the AVX2 path) stored as whole registers by `momenta8`.
 #[inline(always)]
 fn lane_momenta<const D: usize>(
     affine: &lanes::LaneMatrix<D>,
@@ -1147,7 +1146,7 @@ fn lane_momenta<const D: usize>(
     }
     if wide {
         #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
-        // SAFETY: `wide` only for a full 2D batch on the AVX2 path.
+        // SAFETY: `wide` only for a full batch on the AVX2 path.
         unsafe {
             momenta8::store_momenta(&q, &col, &mass, out)
         };

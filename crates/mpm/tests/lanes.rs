@@ -1,5 +1,5 @@
 //! The passes that move eight particles per AVX register (on CPUs with AVX2: the 2D
-//! grid-to-particle, the 3D one after the stencil sums, and the 2D stress pass's loads and stores)
+//! grid-to-particle, the 3D one after the stencil sums, and the stress pass's loads and stores)
 //! give the per-particle path's bits: where batches hold clamped particles, where the last batch is
 //! partial, where a particle fails in the middle of a batch (the same error, and the same state left
 //! behind), with a viscosity, and in a body of two materials. On a CPU without AVX2 both runs take
@@ -185,6 +185,16 @@ fn block_3d(leaving: bool) -> (SimParams, Vec<Material>, ParticleSet<3>) {
 
 fn run_3d(simd: Simd, leaving: bool, steps: usize) -> (ParticleSet<3>, Option<String>) {
     let (params, mats, ps) = block_3d(leaving);
+    run_3d_with(simd, params, mats, ps, steps)
+}
+
+fn run_3d_with(
+    simd: Simd,
+    params: SimParams,
+    mats: Vec<Material>,
+    ps: ParticleSet<3>,
+    steps: usize,
+) -> (ParticleSet<3>, Option<String>) {
     let mut sim = Simulation::new(params, mats, ps).unwrap();
     sim.set_simd(simd).unwrap();
     for _ in 0..steps {
@@ -216,4 +226,21 @@ fn a_3d_particle_leaving_the_domain_inside_a_batch_leaves_the_per_particle_state
     assert_eq!(Some(e1.clone()), e2);
     assert!(e1.contains("particle 29"), "{e1}");
     assert!(bit_identical(&lanes, &scalar));
+}
+
+#[test]
+fn the_wide_3d_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials() {
+    let (mut params, mut mats, mut ps) = block_3d(false);
+    params.viscosity = 1.0;
+    mats.push(Material::NeoHookean(NeoHookean::new(40000.0, 20.0 * 40000.0)));
+    for p in (10..13).chain(40..48) {
+        ps.material[p] = 1;
+    }
+    let (lanes, e1) = run_3d_with(Simd::detect(), params.clone(), mats.clone(), ps.clone(), 300);
+    let (scalar, e2) = run_3d_with(Simd::Baseline, params.clone(), mats.clone(), ps.clone(), 300);
+    assert_eq!((e1, e2), (None, None));
+    assert!(bit_identical(&lanes, &scalar));
+    params.viscosity = 0.0;
+    let (elastic, _) = run_3d_with(Simd::detect(), params, mats, ps, 300);
+    assert!(!bit_identical(&elastic, &lanes));
 }

@@ -89,7 +89,7 @@ unsafe fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
 /// Offsets of eight consecutive particles' first entry, in f32, for strided gathers.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn strided(stride: i32) -> __m256i {
+pub(super) unsafe fn strided(stride: i32) -> __m256i {
     _mm256_mullo_epi32(
         _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
         _mm256_set1_epi32(stride),
@@ -99,7 +99,7 @@ unsafe fn strided(stride: i32) -> __m256i {
 /// The nine entries (column-major) of eight consecutive 3×3 matrices, in lanes.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn load_matrices(m: &[Matrix<3>]) -> [__m256; 9] {
+pub(super) unsafe fn load_matrices(m: &[Matrix<3>]) -> [__m256; 9] {
     let p = m.as_ptr() as *const f32;
     // Entries 0–7 of particle l are the eight f32 from 9·l; entry 8 by a gather.
     let e = transpose8(std::array::from_fn(|l| _mm256_loadu_ps(p.add(9 * l))));
