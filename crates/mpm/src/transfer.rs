@@ -1777,7 +1777,7 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
     // 2D on the AVX2 path: eight particles at a time in lanes where they can (`gather8`), the
     // loop below for the rest of each batch that cannot.
     #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
-    let lanes = (D == 2 && !FLIP && !SHAPE && ctx.simd == Simd::Avx2)
+    let lanes = (D == 2 && !FLIP && ctx.simd == Simd::Avx2)
         .then(|| gather8::Consts {
             inv_dx: ctx.inv_dx,
             dx: ctx.dx,
@@ -1813,7 +1813,9 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
         if let (Some(k), Some(lb)) = (&lanes, &mut lane_bounds) {
             // SAFETY: AVX2 and FMA are present and `k.fits()`.
             p = unsafe {
-                gather8::run(k, nodes, xs, vs, cs, fs, flo, all_wts, fixed, any_fixed, p, lb)
+                gather8::run::<D, SHAPE>(
+                    k, nodes, xs, vs, cs, fs, flo, all_wts, fixed, any_fixed, p, lb,
+                )
             };
             // The batch it stopped at (or the last, partial one) goes through the loop below.
             end = n.min(p + gather8::WIDTH);

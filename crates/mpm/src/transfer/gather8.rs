@@ -194,7 +194,7 @@ unsafe fn store_matrices(m: &mut [Matrix<2>], e: [__m256; 4]) {
 /// As [`batch`]; the slices are one chunk's, all of the same length.
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn run<const D: usize>(
+pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
     k: &Consts,
     nodes: &[Node],
     x: &mut [Position<D>],
@@ -217,7 +217,7 @@ pub(super) unsafe fn run<const D: usize>(
         if any_fixed && fixed[r.clone()].contains(&true) {
             break;
         }
-        if !batch(
+        if !batch::<D, SHAPE>(
             k,
             nodes,
             &mut x[r.clone()],
@@ -236,7 +236,7 @@ pub(super) unsafe fn run<const D: usize>(
 }
 
 /// Grid-to-particle of the eight particles of the slices (all free), as the scalar loop of
-/// `gather_particles` does it; true if done, false (nothing written) where the batch must take the
+/// `gather_particles` does it (with F from the shape functions' gradient where `SHAPE`); true if done, false (nothing written) where the batch must take the
 /// scalar path.
 ///
 /// # Safety
@@ -245,7 +245,7 @@ pub(super) unsafe fn run<const D: usize>(
 #[target_feature(enable = "avx2,fma")]
 #[inline]
 #[allow(clippy::too_many_arguments)]
-unsafe fn batch<const D: usize>(
+unsafe fn batch<const D: usize, const SHAPE: bool>(
     k: &Consts,
     nodes: &[Node],
     x: &mut [Position<D>],
@@ -306,9 +306,29 @@ unsafe fn batch<const D: usize>(
 
     // v_p = Σ w·v_i and t_d = Σ w·v_i·o_d, in the order of `velocity_and_gradient` (2D: one node
     // per row; the o = 0 terms left out, 2·b as b + b).
+    // Where `SHAPE`, also Σ v_i ⊗ ∇w_i entry by entry in `shape_gradient`'s order (entry r + 2·c:
+    // v_r times ∂w_i/∂x_0·w_j for c = 0, w_i·∂w_j/∂x_1 for c = 1), from zero.
     let np = nodes.as_ptr() as *const f32;
     let zero = _mm256_setzero_ps();
     let (mut vp, mut t0, mut t1) = ([zero; 2], [zero; 2], [zero; 2]);
+    let mut grad = [zero; 4];
+    let dw = |a: &AxisWeights| {
+        let dx = _mm256_set1_ps(k.dx);
+        let f = a.fx;
+        [
+            _mm256_div_ps(_mm256_sub_ps(f, _mm256_set1_ps(1.5)), dx),
+            _mm256_div_ps(
+                _mm256_mul_ps(_mm256_set1_ps(-2.0), _mm256_sub_ps(f, _mm256_set1_ps(1.0))),
+                dx,
+            ),
+            _mm256_div_ps(_mm256_sub_ps(f, _mm256_set1_ps(0.5)), dx),
+        ]
+    };
+    let (dw0, dw1) = if SHAPE {
+        (dw(&w0), dw(&w1))
+    } else {
+        ([zero; 3], [zero; 3])
+    };
     for i in 0..3 {
         let mut si = [zero; 2];
         for j in 0..3 {
@@ -317,8 +337,15 @@ unsafe fn batch<const D: usize>(
                 origin,
                 _mm256_set1_epi32(i as i32 * s0 + j as i32),
             ));
+            let derivative = [_mm256_mul_ps(dw0[i], w1.w[j]), _mm256_mul_ps(w0.w[i], dw1[j])];
             for d in 0..2 {
                 let node = _mm256_i32gather_ps::<4>(np.add(d), at);
+                if SHAPE {
+                    for c in 0..2 {
+                        let e = d + 2 * c;
+                        grad[e] = _mm256_add_ps(grad[e], _mm256_mul_ps(node, derivative[c]));
+                    }
+                }
                 let wv = _mm256_mul_ps(node, wij);
                 si[d] = if j == 0 { wv } else { _mm256_add_ps(si[d], wv) };
                 t1[d] = match j {
@@ -362,11 +389,13 @@ unsafe fn batch<const D: usize>(
         _mm256_mul_ps(b, c_scale)
     });
 
-    // F ← F + (dt·C)·F as `updated_f`'s compensated sum.
+    // F ← F + (dt·L)·F as `updated_f`'s compensated sum, L = C or, where `SHAPE`, the shape
+    // functions' gradient.
     let fm = load_matrices(f);
     let lo_m = load_matrices(f_lo);
     let dt = _mm256_set1_ps(k.dt);
-    let cd: [__m256; 4] = std::array::from_fn(|e| _mm256_mul_ps(cm[e], dt));
+    let rate = if SHAPE { grad } else { cm };
+    let cd: [__m256; 4] = std::array::from_fn(|e| _mm256_mul_ps(rate[e], dt));
     let mut f_new = fm;
     let mut lo_new = lo_m;
     for e in 0..4 {
