@@ -244,3 +244,15 @@ fn the_wide_3d_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials
     let (elastic, _) = run_3d_with(Simd::detect(), params, mats, ps, 300);
     assert!(!bit_identical(&elastic, &lanes));
 }
+
+#[test]
+fn the_lane_gather_with_the_shape_gradient_gives_the_per_particle_bits() {
+    let (mut params, mats, ps) = strip();
+    params.f_from_shape_gradient = true;
+    let (lanes, e1) = run_with(Simd::detect(), params.clone(), mats.clone(), ps.clone(), 1500);
+    let (scalar, e2) = run_with(Simd::Baseline, params, mats.clone(), ps.clone(), 1500);
+    assert_eq!((e1, e2), (None, None));
+    assert!(bit_identical(&lanes, &scalar));
+    let (affine, _) = run(Simd::detect(), ps, 1500);
+    assert!(!bit_identical(&affine, &lanes));
+}
