@@ -1789,7 +1789,7 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
         .filter(|k| nodes.len() == k.dims[0] * k.dims[1] && k.fits());
     // 3D on the AVX2 path: the stencil sums per particle, the rest eight at a time (`finish8`).
     #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
-    let lanes3 = (D == 3 && !FLIP && !SHAPE && ctx.simd == Simd::Avx2)
+    let lanes3 = (D == 3 && !FLIP && ctx.simd == Simd::Avx2)
         .then(|| finish8::Consts {
             inv_dx: ctx.inv_dx,
             dx: ctx.dx,
@@ -1825,18 +1825,25 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
             const W: usize = finish8::WIDTH;
             while p + W <= n && !(any_fixed && fixed[p..p + W].contains(&true)) {
                 let mut sums = [[V4::zero(); 4]; W];
-                for (l, s) in sums.iter_mut().enumerate() {
+                // With `SHAPE` the shape functions' gradient too, as its three columns.
+                let mut grads = [[V4::zero(); 3]; W];
+                for l in 0..W {
                     let wts = &all_wts[p + l];
                     let block = stencil_block(nodes, grid_index(&wts.base, lo_g, strides), span);
                     let (vp, t, _) = stencil_sums::<D, false>(block, &[], wts, s0, s1);
-                    *s = [vp, t[0], t[1], t[2]];
+                    sums[l] = [vp, t[0], t[1], t[2]];
+                    if SHAPE {
+                        let dw = shape_derivatives(wts, ctx.dx);
+                        grads[l] = shape_gradient_columns(block, wts, &dw, s0, s1);
+                    }
                 }
                 let r = p..p + W;
                 // SAFETY: AVX2 and FMA are present and `k.fits()`; D = 3 and eight particles.
                 let done = unsafe {
-                    finish8::batch(
+                    finish8::batch::<D, SHAPE>(
                         k,
                         &sums,
+                        &grads,
                         &mut xs[r.clone()],
                         &mut vs[r.clone()],
                         &mut cs[r.clone()],
@@ -2016,6 +2023,16 @@ fn stencil_sums<const D: usize, const FLIP: bool>(
     (vp, t, inc)
 }
 
+/// ∂w/∂x of the quadratic spline at the particle, (fx − 1.5, −2·(fx − 1), fx − 0.5)/dx for the
+/// three nodes of each axis.
+#[inline(always)]
+fn shape_derivatives<const D: usize>(wts: &Weights<D>, dx: Real) -> [[Real; 3]; D] {
+    std::array::from_fn(|d| {
+        let f = wts.fx[d];
+        [(f - 1.5) / dx, -2.0 * (f - 1.0) / dx, (f - 0.5) / dx]
+    })
+}
+
 /// Σ v_i ⊗ ∇w_i(x_p) over the particle's stencil (`block`, strides `s0` and `s1` as in
 /// [`velocity_and_gradient`]): the velocity gradient of the B-spline interpolation itself, with
 /// ∂w/∂x of the quadratic spline (fx − 1.5, −2·(fx − 1), fx − 0.5)/dx for the three nodes of an
@@ -2034,10 +2051,7 @@ fn shape_gradient<const D: usize>(
     s1: usize,
     dx: Real,
 ) -> Matrix<D> {
-    let dw: [[Real; 3]; D] = std::array::from_fn(|d| {
-        let f = wts.fx[d];
-        [(f - 1.5) / dx, -2.0 * (f - 1.0) / dx, (f - 0.5) / dx]
-    });
+    let dw = shape_derivatives(wts, dx);
     let w = &wts.w;
     if D == 2 {
         // The four entries in one vector, column by column: (v_0, v_1, v_0, v_1) times
@@ -2059,6 +2073,20 @@ fn shape_gradient<const D: usize>(
         let g = g.to_array();
         return Matrix::<D>::from_fn(|r, c| g[r + 2 * c]);
     }
+    let g = shape_gradient_columns(block, wts, &dw, s0, s1).map(V4::to_array);
+    Matrix::<D>::from_fn(|r, c| g[c][r])
+}
+
+/// The 3D [`shape_gradient`] as its three columns (node vectors), given the derivatives `dw`.
+#[inline(always)]
+fn shape_gradient_columns<const D: usize>(
+    block: &[Node],
+    wts: &Weights<D>,
+    dw: &[[Real; 3]; D],
+    s0: usize,
+    s1: usize,
+) -> [V4; 3] {
+    let w = &wts.w;
     let wk: [V4; 3] = std::array::from_fn(|k| V4::splat(w[2][k]));
     let dwk: [V4; 3] = std::array::from_fn(|k| V4::splat(dw[2][k]));
     let mut g = [V4::zero(); 3];
@@ -2087,8 +2115,7 @@ fn shape_gradient<const D: usize>(
         g[1] = g[1].add(p1.mul(wi));
         g[2] = g[2].add(p2.mul(wi));
     }
-    let g = g.map(V4::to_array);
-    Matrix::<D>::from_fn(|r, c| g[c][r])
+    g
 }
 
 /// F ← F + (dt·C)·F as a compensated sum (Fast2Sum, entry by entry): returns the rounded sum and

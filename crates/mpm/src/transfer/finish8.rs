@@ -129,7 +129,8 @@ unsafe fn below(b: __m256i, limit: u64) -> bool {
 }
 
 /// Completes grid-to-particle for the eight particles of the slices (all free), whose stencil
-/// sums are `sums`; true if done, false (nothing written) where the batch must take the scalar
+/// sums are `sums` (and, where `SHAPE`, F follows the shape functions' gradient, whose columns
+/// are `grads`); true if done, false (nothing written) where the batch must take the scalar
 /// path.
 ///
 /// # Safety
@@ -137,9 +138,10 @@ unsafe fn below(b: __m256i, limit: u64) -> bool {
 /// eight particles.
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn batch<const D: usize>(
+pub(super) unsafe fn batch<const D: usize, const SHAPE: bool>(
     k: &Consts,
     sums: &[Sums; WIDTH],
+    grads: &[[V4; 3]; WIDTH],
     x: &mut [Position<D>],
     v: &mut [Vector<D>],
     c: &mut [Matrix<D>],
@@ -268,11 +270,26 @@ pub(super) unsafe fn batch<const D: usize>(
 
     store_matrices(c, &cm);
 
-    // F ← F + (dt·C)·F, the product summed as nalgebra's ((p0 + p1) + p2), then `updated_f`'s
-    // compensated sum.
+    // F ← F + (dt·L)·F (L = C, or the shape functions' gradient), the product summed as
+    // nalgebra's ((p0 + p1) + p2), then `updated_f`'s compensated sum.
     let fm = load_matrices(f);
     let lo_m = load_matrices(f_lo);
-    let cd: [__m256; 9] = std::array::from_fn(|e| _mm256_mul_ps(cm[e], dt));
+    let rate = if SHAPE {
+        // Column c of particles l and l + 4 in one register, transposed to its entries.
+        let mut g = [_mm256_setzero_ps(); 9];
+        for c in 0..3 {
+            let col = transpose4(std::array::from_fn(|l| {
+                _mm256_set_m128(grads[l + 4][c].raw(), grads[l][c].raw())
+            }));
+            for r in 0..3 {
+                g[r + 3 * c] = col[r];
+            }
+        }
+        g
+    } else {
+        cm
+    };
+    let cd: [__m256; 9] = std::array::from_fn(|e| _mm256_mul_ps(rate[e], dt));
     let mut f_new = fm;
     let mut lo_new = lo_m;
     for j in 0..3 {
