@@ -1510,6 +1510,34 @@ struct GatherChunk<'a, const D: usize> {
     wts: &'a mut [Weights<D>],
 }
 
+/// The particle state grid-to-particle writes, of a run of consecutive particles: what the lane
+/// forms (`gather8`, `finish8`) take for a chunk or a batch.
+#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+pub(crate) struct ParticleSlices<'a, const D: usize> {
+    pub x: &'a mut [Position<D>],
+    pub v: &'a mut [Vector<D>],
+    pub c: &'a mut [Matrix<D>],
+    pub f: &'a mut [Matrix<D>],
+    pub f_lo: &'a mut [Matrix<D>],
+    pub wts: &'a mut [Weights<D>],
+}
+
+#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+impl<const D: usize> ParticleSlices<'_, D> {
+    /// The particles `r` of these.
+    #[inline(always)]
+    pub fn range(&mut self, r: std::ops::Range<usize>) -> ParticleSlices<'_, D> {
+        ParticleSlices {
+            x: &mut self.x[r.clone()],
+            v: &mut self.v[r.clone()],
+            c: &mut self.c[r.clone()],
+            f: &mut self.f[r.clone()],
+            f_lo: &mut self.f_lo[r.clone()],
+            wts: &mut self.wts[r],
+        }
+    }
+}
+
 /// Stencil-base bounding box of a set of particles, as (lowest, highest) per axis.
 type Bounds<const D: usize> = ([i64; D], [i64; D]);
 
@@ -1708,6 +1736,20 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
         &mut all_wts[..n],
     );
     let grid_part = 1.0 - alpha;
+    // The particles `$r` for the lane forms.
+    #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+    macro_rules! slices {
+        ($r:expr) => {
+            ParticleSlices {
+                x: &mut xs[$r],
+                v: &mut vs[$r],
+                c: &mut cs[$r],
+                f: &mut fs[$r],
+                f_lo: &mut flo[$r],
+                wts: &mut all_wts[$r],
+            }
+        };
+    }
     // One particle, as every particle went before the lane form.
     macro_rules! gather_one {
         ($p:expr) => {{
@@ -1813,9 +1855,7 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
         if let (Some(k), Some(lb)) = (&lanes, &mut lane_bounds) {
             // SAFETY: AVX2 and FMA are present and `k.fits()`.
             p = unsafe {
-                gather8::run::<D, SHAPE>(
-                    k, nodes, xs, vs, cs, fs, flo, all_wts, fixed, any_fixed, p, lb,
-                )
+                gather8::run::<D, SHAPE>(k, nodes, slices!(..), fixed, any_fixed, p, lb)
             };
             // The batch it stopped at (or the last, partial one) goes through the loop below.
             end = n.min(p + gather8::WIDTH);
@@ -1837,21 +1877,9 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
                         grads[l] = shape_gradient_columns(block, wts, &dw, s0, s1);
                     }
                 }
-                let r = p..p + W;
                 // SAFETY: AVX2 and FMA are present and `k.fits()`; D = 3 and eight particles.
                 let done = unsafe {
-                    finish8::batch::<D, SHAPE>(
-                        k,
-                        &sums,
-                        &grads,
-                        &mut xs[r.clone()],
-                        &mut vs[r.clone()],
-                        &mut cs[r.clone()],
-                        &mut fs[r.clone()],
-                        &mut flo[r.clone()],
-                        &mut all_wts[r],
-                        lb,
-                    )
+                    finish8::batch::<D, SHAPE>(k, &sums, &grads, slices!(p..p + W), lb)
                 };
                 if !done {
                     break;

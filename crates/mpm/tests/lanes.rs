@@ -28,18 +28,21 @@ fn run(simd: Simd, ps: ParticleSet<2>, steps: usize) -> (ParticleSet<2>, Option<
     run_with(simd, params, mats, ps, steps)
 }
 
-fn run_with(
+/// `steps` steps under the walker's field (in the y–z plane in 3D) on the instruction set `simd`;
+/// the particles at the end, and the error if a step failed.
+fn run_with<const D: usize>(
     simd: Simd,
     params: SimParams,
     mats: Vec<Material>,
-    ps: ParticleSet<2>,
+    ps: ParticleSet<D>,
     steps: usize,
-) -> (ParticleSet<2>, Option<String>) {
+) -> (ParticleSet<D>, Option<String>) {
     let mut sim = Simulation::new(params, mats, ps).unwrap();
     sim.set_simd(simd).unwrap();
     for _ in 0..steps {
-        let t = sim.time();
-        if let Err(e) = sim.step(&walker_field_2d(t + 0.05)) {
+        let b = walker_field_2d(sim.time() + 0.05);
+        let field = Vector::<D>::from_fn(|d, _| if d + 2 < D { 0.0 } else { b[d + 2 - D] });
+        if let Err(e) = sim.step(&field) {
             return (sim.particles().clone(), Some(e.to_string()));
         }
     }
@@ -91,18 +94,8 @@ fn a_particle_leaving_the_domain_inside_a_batch_leaves_the_per_particle_state_an
         fixed: false,
         group: 9,
     });
-    let rest = strip.subset(|p| p >= 29);
-    for p in 0..rest.len() {
-        ps.push(ParticleInit {
-            position: rest.x[p],
-            velocity: rest.v[p],
-            volume: rest.volume[p],
-            density: rest.mass[p] / rest.volume[p],
-            remanence: rest.remanence[p],
-            material: rest.material[p],
-            fixed: rest.fixed[p],
-            group: rest.group[p],
-        });
+    for p in 29..strip.len() {
+        ps.push(init_of(&strip, p));
     }
     let (lanes, e1) = run(Simd::detect(), ps.clone(), 10);
     let (scalar, e2) = run(Simd::Baseline, ps, 10);
@@ -157,16 +150,6 @@ fn block_3d(leaving: bool) -> (SimParams, Vec<Material>, ParticleSet<3>) {
     for p in [3, 4, 100] {
         block.fixed[p] = true;
     }
-    let init = |ps: &ParticleSet<3>, p: usize| ParticleInit {
-        position: ps.x[p],
-        velocity: ps.v[p],
-        volume: ps.volume[p],
-        density: ps.mass[p] / ps.volume[p],
-        remanence: ps.remanence[p],
-        material: ps.material[p],
-        fixed: ps.fixed[p],
-        group: ps.group[p],
-    };
     let mut ps = ParticleSet::<3>::new();
     for p in 0..block.len() {
         if p == 29 {
@@ -175,36 +158,17 @@ fn block_3d(leaving: bool) -> (SimParams, Vec<Material>, ParticleSet<3>) {
                 velocity: Vector::<3>::new(0.0, 0.0, if leaving { 3000.0 } else { 0.0 }),
                 remanence: Vector::<3>::zeros(),
                 group: 9,
-                ..init(&block, 0)
+                ..init_of(&block, 0)
             });
         }
-        ps.push(init(&block, p));
+        ps.push(init_of(&block, p));
     }
     (params, vec![walker_material()], ps)
 }
 
 fn run_3d(simd: Simd, leaving: bool, steps: usize) -> (ParticleSet<3>, Option<String>) {
     let (params, mats, ps) = block_3d(leaving);
-    run_3d_with(simd, params, mats, ps, steps)
-}
-
-fn run_3d_with(
-    simd: Simd,
-    params: SimParams,
-    mats: Vec<Material>,
-    ps: ParticleSet<3>,
-    steps: usize,
-) -> (ParticleSet<3>, Option<String>) {
-    let mut sim = Simulation::new(params, mats, ps).unwrap();
-    sim.set_simd(simd).unwrap();
-    for _ in 0..steps {
-        let t = sim.time();
-        let b = walker_field_2d(t + 0.05);
-        if let Err(e) = sim.step(&Vector::<3>::new(0.0, b[0], b[1])) {
-            return (sim.particles().clone(), Some(e.to_string()));
-        }
-    }
-    (sim.particles().clone(), None)
+    run_with(simd, params, mats, ps, steps)
 }
 
 #[test]
@@ -236,12 +200,12 @@ fn the_wide_3d_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials
     for p in (10..13).chain(40..48) {
         ps.material[p] = 1;
     }
-    let (lanes, e1) = run_3d_with(Simd::detect(), params.clone(), mats.clone(), ps.clone(), 300);
-    let (scalar, e2) = run_3d_with(Simd::Baseline, params.clone(), mats.clone(), ps.clone(), 300);
+    let (lanes, e1) = run_with(Simd::detect(), params.clone(), mats.clone(), ps.clone(), 300);
+    let (scalar, e2) = run_with(Simd::Baseline, params.clone(), mats.clone(), ps.clone(), 300);
     assert_eq!((e1, e2), (None, None));
     assert!(bit_identical(&lanes, &scalar));
     params.viscosity = 0.0;
-    let (elastic, _) = run_3d_with(Simd::detect(), params, mats, ps, 300);
+    let (elastic, _) = run_with(Simd::detect(), params, mats, ps, 300);
     assert!(!bit_identical(&elastic, &lanes));
 }
 

@@ -192,16 +192,7 @@ fn upper_half(ps: &ParticleSet<3>, plane: f64) -> (ParticleSet<3>, Vec<usize>) {
     let mut kept = Vec::new();
     for p in 0..ps.len() {
         if ps.x[p][0] > plane {
-            half.push(ParticleInit {
-                position: ps.x[p],
-                velocity: ps.v[p],
-                volume: ps.volume[p],
-                density: ps.mass[p] / ps.volume[p],
-                remanence: ps.remanence[p],
-                material: ps.material[p],
-                fixed: ps.fixed[p],
-                group: ps.group[p],
-            });
+            half.push(init_of(ps, p));
             kept.push(p);
         }
     }

@@ -15,8 +15,8 @@
 
 use super::gather8::{axis_weights, transpose4, AxisWeights, LaneBounds};
 use super::node4::V4;
-use super::Weights;
-use crate::math::{Matrix, Position, Vector};
+use super::{ParticleSlices, Weights};
+use crate::math::{Matrix, Vector};
 use core::arch::x86_64::*;
 
 /// Particles per batch.
@@ -137,19 +137,21 @@ unsafe fn below(b: __m256i, limit: u64) -> bool {
 /// The CPU must have AVX2 and FMA, [`Consts::fits`] must hold, `D` = 3, and every slice holds
 /// eight particles.
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
 pub(super) unsafe fn batch<const D: usize, const SHAPE: bool>(
     k: &Consts,
     sums: &[Sums; WIDTH],
     grads: &[[V4; 3]; WIDTH],
-    x: &mut [Position<D>],
-    v: &mut [Vector<D>],
-    c: &mut [Matrix<D>],
-    f: &mut [Matrix<D>],
-    f_lo: &mut [Matrix<D>],
-    wts: &mut [Weights<D>],
+    s: ParticleSlices<'_, D>,
     bounds: &mut LaneBounds,
 ) -> bool {
+    let ParticleSlices {
+        x,
+        v,
+        c,
+        f,
+        f_lo,
+        wts,
+    } = s;
     assert!(D == 3 && x.len() == WIDTH && v.len() == WIDTH && c.len() == WIDTH);
     assert!(f.len() == WIDTH && f_lo.len() == WIDTH && wts.len() == WIDTH);
     // SAFETY (layout): a Position<3> is three f64, a Vector<3> three f32, a Matrix<3> nine f32
@@ -239,7 +241,7 @@ pub(super) unsafe fn batch<const D: usize, const SHAPE: bool>(
             *xp.add(3 * l + d) = value;
         }
     }
-    // The weights cache, particle by particle.
+    // The weights cache, particle by particle (as `gather8` writes its own).
     let lanes_i = |a: __m256i| {
         let mut out = [0i32; WIDTH];
         _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, a);

@@ -20,9 +20,9 @@
 //! A batch that fails a test, or holds a clamped particle, is left untouched for the scalar path,
 //! which then produces the same state and the same error as it always did.
 
-use super::Weights;
+use super::{ParticleSlices, Weights};
 use crate::grid::Node;
-use crate::math::{Matrix, Position, Vector};
+use crate::math::{Matrix, Vector};
 use core::arch::x86_64::*;
 
 /// Particles per batch.
@@ -193,41 +193,25 @@ unsafe fn store_matrices(m: &mut [Matrix<2>], e: [__m256; 4]) {
 /// # Safety
 /// As [`batch`]; the slices are one chunk's, all of the same length.
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
 pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
     k: &Consts,
     nodes: &[Node],
-    x: &mut [Position<D>],
-    v: &mut [Vector<D>],
-    c: &mut [Matrix<D>],
-    f: &mut [Matrix<D>],
-    f_lo: &mut [Matrix<D>],
-    wts: &mut [Weights<D>],
+    mut s: ParticleSlices<'_, D>,
     fixed: &[bool],
     any_fixed: bool,
     from: usize,
     bounds: &mut LaneBounds,
 ) -> usize {
-    let n = x.len();
-    assert!(v.len() == n && c.len() == n && f.len() == n && f_lo.len() == n);
-    assert!(wts.len() == n && fixed.len() == n);
+    let n = s.x.len();
+    assert!(s.v.len() == n && s.c.len() == n && s.f.len() == n && s.f_lo.len() == n);
+    assert!(s.wts.len() == n && fixed.len() == n);
     let mut p = from;
     while p + WIDTH <= n {
         let r = p..p + WIDTH;
         if any_fixed && fixed[r.clone()].contains(&true) {
             break;
         }
-        if !batch::<D, SHAPE>(
-            k,
-            nodes,
-            &mut x[r.clone()],
-            &mut v[r.clone()],
-            &mut c[r.clone()],
-            &mut f[r.clone()],
-            &mut f_lo[r.clone()],
-            &mut wts[r],
-            bounds,
-        ) {
+        if !batch::<D, SHAPE>(k, nodes, s.range(r), bounds) {
             break;
         }
         p += WIDTH;
@@ -244,19 +228,21 @@ pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
 /// and every slice holds eight particles.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-#[allow(clippy::too_many_arguments)]
 unsafe fn batch<const D: usize, const SHAPE: bool>(
     k: &Consts,
     nodes: &[Node],
-    x: &mut [Position<D>],
-    v: &mut [Vector<D>],
-    c: &mut [Matrix<D>],
-    f: &mut [Matrix<D>],
-    f_lo: &mut [Matrix<D>],
-    wts: &mut [Weights<D>],
+    s: ParticleSlices<'_, D>,
     bounds: &mut LaneBounds,
 ) -> bool {
     assert!(D == 2 && nodes.len() == k.dims[0] * k.dims[1]);
+    let ParticleSlices {
+        x,
+        v,
+        c,
+        f,
+        f_lo,
+        wts,
+    } = s;
     assert!(x.len() == WIDTH && v.len() == WIDTH && c.len() == WIDTH);
     assert!(f.len() == WIDTH && f_lo.len() == WIDTH && wts.len() == WIDTH);
     // SAFETY (layout): a Position<2> is two f64, a Vector<2> two f32 and a Matrix<2> four f32,
@@ -459,7 +445,8 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
     _mm256_storeu_pd(xp.add(8), _mm256_unpacklo_pd(u23, v23));
     _mm256_storeu_pd(xp.add(12), _mm256_unpackhi_pd(u23, v23));
 
-    // The weights cache, particle by particle.
+    // The weights cache, particle by particle. (`finish8` writes its own the same way: the two
+    // as one shared function cost the 2D step 2% more instructions, measured.)
     let lanes_f = |a: __m256| {
         let mut out = [0.0f32; WIDTH];
         _mm256_storeu_ps(out.as_mut_ptr(), a);
@@ -487,3 +474,4 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
     }
     true
 }
+

@@ -240,3 +240,18 @@ pub fn walker_field_2d(t: f64) -> Vector<2> {
     let th = std::f64::consts::PI * (1.0 + s / 4.0);
     Vector::<2>::new((m * th.cos()) as Real, (m * th.sin()) as Real)
 }
+
+/// The description of particle `p` of `ps` (its position, velocity, volume, density, remanence,
+/// material, clamp and group) for pushing it into another set.
+pub fn init_of<const D: usize>(ps: &ParticleSet<D>, p: usize) -> ParticleInit<D> {
+    ParticleInit {
+        position: ps.x[p],
+        velocity: ps.v[p],
+        volume: ps.volume[p],
+        density: ps.mass[p] / ps.volume[p],
+        remanence: ps.remanence[p],
+        material: ps.material[p],
+        fixed: ps.fixed[p],
+        group: ps.group[p],
+    }
+}
