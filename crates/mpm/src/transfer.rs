@@ -17,11 +17,11 @@ use crate::particles::ParticleSet;
 use crate::team::Team;
 use node4::{add_offset, splat_lane, V4};
 
+#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
+mod finish8;
 pub(crate) mod flip;
 #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
 mod gather8;
-#[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
-mod finish8;
 #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
 mod momenta8;
 
@@ -941,7 +941,8 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
         &particles.material[..n],
     );
     let first = range.start;
-    let wide_path = cfg!(all(target_arch = "x86_64", not(feature = "f64"))) && ctx.simd == Simd::Avx2;
+    let wide_path =
+        cfg!(all(target_arch = "x86_64", not(feature = "f64"))) && ctx.simd == Simd::Avx2;
     let out = &mut out[..n - first];
     let bm = ctx.b_over_mu0;
     let mut p = first;
@@ -1845,8 +1846,8 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
         (lanes.is_some() || lanes3.is_some()) && fixed.iter().fold(false, |a, &b| a | b);
     #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
     // SAFETY: AVX2 and FMA are present (`Simd::Avx2` is only chosen where detected).
-    let mut lane_bounds = (lanes.is_some() || lanes3.is_some())
-        .then(|| unsafe { gather8::LaneBounds::new() });
+    let mut lane_bounds =
+        (lanes.is_some() || lanes3.is_some()).then(|| unsafe { gather8::LaneBounds::new() });
     let mut p = 0;
     while p < n {
         #[allow(unused_mut)]
@@ -1854,9 +1855,7 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
         #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
         if let (Some(k), Some(lb)) = (&lanes, &mut lane_bounds) {
             // SAFETY: AVX2 and FMA are present and `k.fits()`.
-            p = unsafe {
-                gather8::run::<D, SHAPE>(k, nodes, slices!(..), fixed, any_fixed, p, lb)
-            };
+            p = unsafe { gather8::run::<D, SHAPE>(k, nodes, slices!(..), fixed, any_fixed, p, lb) };
             // The batch it stopped at (or the last, partial one) goes through the loop below.
             end = n.min(p + gather8::WIDTH);
         }
@@ -1878,9 +1877,8 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
                     }
                 }
                 // SAFETY: AVX2 and FMA are present and `k.fits()`; D = 3 and eight particles.
-                let done = unsafe {
-                    finish8::batch::<D, SHAPE>(k, &sums, &grads, slices!(p..p + W), lb)
-                };
+                let done =
+                    unsafe { finish8::batch::<D, SHAPE>(k, &sums, &grads, slices!(p..p + W), lb) };
                 if !done {
                     break;
                 }

@@ -111,12 +111,27 @@ fn the_wide_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials() 
     params.viscosity = 1.0;
     // A stiffer second elastomer for particles 10..13 (a batch of mixed materials) and 40..48 (a
     // whole batch of it).
-    mats.push(Material::NeoHookean(NeoHookean::new(40000.0, 20.0 * 40000.0)));
+    mats.push(Material::NeoHookean(NeoHookean::new(
+        40000.0,
+        20.0 * 40000.0,
+    )));
     for p in (10..13).chain(40..48) {
         ps.material[p] = 1;
     }
-    let (lanes, e1) = run_with(Simd::detect(), params.clone(), mats.clone(), ps.clone(), 1500);
-    let (scalar, e2) = run_with(Simd::Baseline, params.clone(), mats.clone(), ps.clone(), 1500);
+    let (lanes, e1) = run_with(
+        Simd::detect(),
+        params.clone(),
+        mats.clone(),
+        ps.clone(),
+        1500,
+    );
+    let (scalar, e2) = run_with(
+        Simd::Baseline,
+        params.clone(),
+        mats.clone(),
+        ps.clone(),
+        1500,
+    );
     assert_eq!((e1, e2), (None, None));
     assert!(bit_identical(&lanes, &scalar));
     // The viscosity acted: without it the run ends elsewhere.
@@ -196,12 +211,27 @@ fn a_3d_particle_leaving_the_domain_inside_a_batch_leaves_the_per_particle_state
 fn the_wide_3d_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials() {
     let (mut params, mut mats, mut ps) = block_3d(false);
     params.viscosity = 1.0;
-    mats.push(Material::NeoHookean(NeoHookean::new(40000.0, 20.0 * 40000.0)));
+    mats.push(Material::NeoHookean(NeoHookean::new(
+        40000.0,
+        20.0 * 40000.0,
+    )));
     for p in (10..13).chain(40..48) {
         ps.material[p] = 1;
     }
-    let (lanes, e1) = run_with(Simd::detect(), params.clone(), mats.clone(), ps.clone(), 300);
-    let (scalar, e2) = run_with(Simd::Baseline, params.clone(), mats.clone(), ps.clone(), 300);
+    let (lanes, e1) = run_with(
+        Simd::detect(),
+        params.clone(),
+        mats.clone(),
+        ps.clone(),
+        300,
+    );
+    let (scalar, e2) = run_with(
+        Simd::Baseline,
+        params.clone(),
+        mats.clone(),
+        ps.clone(),
+        300,
+    );
     assert_eq!((e1, e2), (None, None));
     assert!(bit_identical(&lanes, &scalar));
     params.viscosity = 0.0;
@@ -213,7 +243,13 @@ fn the_wide_3d_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials
 fn the_lane_gather_with_the_shape_gradient_gives_the_per_particle_bits() {
     let (mut params, mats, ps) = strip();
     params.f_from_shape_gradient = true;
-    let (lanes, e1) = run_with(Simd::detect(), params.clone(), mats.clone(), ps.clone(), 1500);
+    let (lanes, e1) = run_with(
+        Simd::detect(),
+        params.clone(),
+        mats.clone(),
+        ps.clone(),
+        1500,
+    );
     let (scalar, e2) = run_with(Simd::Baseline, params, mats.clone(), ps.clone(), 1500);
     assert_eq!((e1, e2), (None, None));
     assert!(bit_identical(&lanes, &scalar));

@@ -256,8 +256,14 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
 
     // Positions: (x, y) of particles 0 … 7 → per axis, the f64 halves of the lane order.
     let a: [__m256d; 4] = std::array::from_fn(|q| _mm256_loadu_pd(xp.add(4 * q)));
-    let (u01, u23) = (_mm256_unpacklo_pd(a[0], a[1]), _mm256_unpacklo_pd(a[2], a[3]));
-    let (v01, v23) = (_mm256_unpackhi_pd(a[0], a[1]), _mm256_unpackhi_pd(a[2], a[3]));
+    let (u01, u23) = (
+        _mm256_unpacklo_pd(a[0], a[1]),
+        _mm256_unpacklo_pd(a[2], a[3]),
+    );
+    let (v01, v23) = (
+        _mm256_unpackhi_pd(a[0], a[1]),
+        _mm256_unpackhi_pd(a[2], a[3]),
+    );
     let mut pos = [
         [
             _mm256_permute2f128_pd::<0x20>(u01, u23),
@@ -323,7 +329,10 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
                 origin,
                 _mm256_set1_epi32(i as i32 * s0 + j as i32),
             ));
-            let derivative = [_mm256_mul_ps(dw0[i], w1.w[j]), _mm256_mul_ps(w0.w[i], dw1[j])];
+            let derivative = [
+                _mm256_mul_ps(dw0[i], w1.w[j]),
+                _mm256_mul_ps(w0.w[i], dw1[j]),
+            ];
             for d in 0..2 {
                 let node = _mm256_i32gather_ps::<4>(np.add(d), at);
                 if SHAPE {
@@ -342,7 +351,11 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
             }
         }
         for d in 0..2 {
-            vp[d] = if i == 0 { si[d] } else { _mm256_add_ps(vp[d], si[d]) };
+            vp[d] = if i == 0 {
+                si[d]
+            } else {
+                _mm256_add_ps(vp[d], si[d])
+            };
             t0[d] = match i {
                 0 => t0[d],
                 1 => _mm256_add_ps(t0[d], si[d]),
@@ -368,10 +381,7 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
     let fx = [w0.fx, w1.fx];
     let cm: [__m256; 4] = std::array::from_fn(|e| {
         let (r, col) = (e % 2, e / 2);
-        let b = _mm256_mul_ps(
-            _mm256_sub_ps(t[col][r], _mm256_mul_ps(vp[r], fx[col])),
-            dx,
-        );
+        let b = _mm256_mul_ps(_mm256_sub_ps(t[col][r], _mm256_mul_ps(vp[r], fx[col])), dx);
         _mm256_mul_ps(b, c_scale)
     });
 
@@ -427,9 +437,8 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
         _mm256_unpackhi_ps(vp[0], vp[1]),
     );
     // (p0, p2 | p1, p3) in 64-bit pairs → (p0, p1, p2, p3).
-    let order = |a: __m256| {
-        _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(a)))
-    };
+    let order =
+        |a: __m256| _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(a)));
     _mm256_storeu_ps(vptr, order(lo_v));
     _mm256_storeu_ps(vptr.add(8), order(hi_v));
     let (u01, u23) = (
@@ -474,4 +483,3 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
     }
     true
 }
-

@@ -80,9 +80,8 @@ pub(super) unsafe fn load_vectors<const D: usize>(vs: &[Vector<D>]) -> [Lanes; D
     // SAFETY (layout): a Vector<2> is two f32, so the slice is 16 f32.
     let (a, b) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
     // (x0 x1 x4 x5 | x2 x3 x6 x7) in 64-bit pairs → particle order.
-    let order = |s: __m256| {
-        _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(s)))
-    };
+    let order =
+        |s: __m256| _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(s)));
     v[0] = lanes_of(order(_mm256_shuffle_ps::<0x88>(a, b)));
     v[1] = lanes_of(order(_mm256_shuffle_ps::<0xDD>(a, b)));
     v
@@ -149,7 +148,10 @@ pub(super) unsafe fn store_momenta<const D: usize>(
             for (k, t) in transpose4(row).into_iter().enumerate() {
                 // SAFETY: a ParticleMomentum is 16 f32; particle p's row r starts at 16·p + 4·r.
                 _mm_storeu_ps(base.add(16 * k + 4 * r), _mm256_castps256_ps128(t));
-                _mm_storeu_ps(base.add(16 * (k + 4) + 4 * r), _mm256_extractf128_ps::<1>(t));
+                _mm_storeu_ps(
+                    base.add(16 * (k + 4) + 4 * r),
+                    _mm256_extractf128_ps::<1>(t),
+                );
             }
         }
         return;
@@ -165,7 +167,10 @@ pub(super) unsafe fn store_momenta<const D: usize>(
         for (k, t) in transpose4(row).into_iter().enumerate() {
             // SAFETY: as above.
             _mm_storeu_ps(base.add(16 * 2 * k + 4 * r), _mm256_castps256_ps128(t));
-            _mm_storeu_ps(base.add(16 * (2 * k + 1) + 4 * r), _mm256_extractf128_ps::<1>(t));
+            _mm_storeu_ps(
+                base.add(16 * (2 * k + 1) + 4 * r),
+                _mm256_extractf128_ps::<1>(t),
+            );
         }
     }
     let z = _mm_setzero_ps();
