@@ -1232,18 +1232,54 @@ fn scatter_body<const D: usize>(
     grid: &mut Grid<D>,
     wide: bool,
 ) {
-    let nk = third_axis_len(D);
-    let (s0, s1) = stencil_strides(grid);
-    let span = 2 * s0 + 2 * s1 + nk;
+    debug_assert!(grid.strides[D - 1] == 1 || grid.is_empty());
     let count = grid.len();
-    let nodes = &mut grid.nodes[..count];
+    let Grid {
+        nodes,
+        weights,
+        lo,
+        strides,
+        ..
+    } = grid;
+    let mut sink = NodeSink {
+        nodes: &mut nodes[..count],
+        lo: *lo,
+        strides: *strides,
+    };
     let n = range.len();
-    let (all_wts, momenta) = (&grid.weights[range], &momenta[..n]);
+    scatter_into(&mut sink, &weights[range], &momenta[..n], wide);
+}
+
+/// The grid's nodes and layout, for the scatter of particle momenta into it.
+pub(crate) struct NodeSink<'a, const D: usize> {
+    pub nodes: &'a mut [Node],
+    pub lo: [i64; D],
+    pub strides: [usize; D],
+}
+
+/// Adds the momenta of consecutive particles (`momenta`, with their weights `all_wts`) to the
+/// nodes of `sink`, particle by particle (the body of [`scatter_body`]).
+#[inline(always)]
+fn scatter_into<const D: usize>(
+    sink: &mut NodeSink<'_, D>,
+    all_wts: &[Weights<D>],
+    momenta: &[ParticleMomentum],
+    wide: bool,
+) {
+    let nk = third_axis_len(D);
+    let s0 = sink.strides[0];
+    // The last axis is contiguous: in 2D the second stride is the constant 1.
+    let s1 = if D == 2 { 1 } else { sink.strides[1] };
+    let span = 2 * s0 + 2 * s1 + nk;
+    let n = momenta.len();
+    let (all_wts, momenta) = (&all_wts[..n], &momenta[..n]);
+    let (lo, strides) = (sink.lo, sink.strides);
+    let nodes = &mut *sink.nodes;
     for p in 0..n {
         let wts = &all_wts[p];
         let [q, c0, c1, c2] = momenta[p].map(|v| V4::load(&v));
         let wk = third_axis_weights(&wts.w);
-        let block = stencil_block_mut(nodes, grid_index(&wts.base, &grid.lo, &grid.strides), span);
+        let block = stencil_block_mut(nodes, grid_index(&wts.base, &lo, &strides), span);
         // In 2D a plane's three products w_i·w_j in one multiply, as in grid-to-particle.
         let w1 = V4::load(&[wts.w[1][0], wts.w[1][1], wts.w[1][2], 0.0]);
         for i in 0..3 {
@@ -1274,18 +1310,6 @@ fn scatter_body<const D: usize>(
                 }
             }
         }
-    }
-}
-
-/// The strides of the stencil's first two axes. The last axis is contiguous, so in 2D the second
-/// stride is the constant 1 (which saves the loops a register per row).
-#[inline(always)]
-fn stencil_strides<const D: usize>(grid: &Grid<D>) -> (usize, usize) {
-    debug_assert!(grid.strides[D - 1] == 1 || grid.is_empty());
-    if D == 2 {
-        (grid.strides[0], 1)
-    } else {
-        (grid.strides[0], grid.strides[1])
     }
 }
 
