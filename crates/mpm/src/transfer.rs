@@ -26,14 +26,18 @@ mod gather8;
 mod momenta8;
 
 /// Quadratic B-spline weights of one particle.
+///
+/// `repr(C)`, the weights first: the lane forms (`gather8`, `finish8`) write a particle's weights
+/// and fx as one run of f32 (8 in 2D, 12 in 3D), then its base.
 #[derive(Debug, Clone, Copy)]
+#[repr(C)]
 pub struct Weights<const D: usize> {
-    /// Global index of the stencil's first node on each axis: ⌊x/dx − 0.5⌋.
-    pub base: [i64; D],
-    /// Position relative to the base node, in cells (in [0.5, 1.5)).
-    pub fx: Vector<D>,
     /// Weight of stencil node 0, 1, 2 on each axis.
     pub w: [[Real; 3]; D],
+    /// Position relative to the base node, in cells (in [0.5, 1.5)).
+    pub fx: Vector<D>,
+    /// Global index of the stencil's first node on each axis: ⌊x/dx − 0.5⌋.
+    pub base: [i64; D],
 }
 
 /// ⌊v⌋ as an integer, without a call to `floor`.

@@ -16,7 +16,7 @@
 use super::gather8::{axis_weights, transpose4, AxisWeights, LaneBounds};
 use super::node4::V4;
 use super::{ParticleSlices, Weights};
-use crate::math::{Matrix, Vector};
+use crate::math::Matrix;
 use core::arch::x86_64::*;
 
 /// Particles per batch.
@@ -52,7 +52,7 @@ unsafe fn lanes_f(a: __m256) -> [f32; WIDTH] {
 /// The 8×8 transpose: `out[j]` lane i = `r[i]` lane j.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
+pub(super) unsafe fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
     let t = [
         _mm256_unpacklo_ps(r[0], r[1]),
         _mm256_unpackhi_ps(r[0], r[1]),
@@ -241,21 +241,54 @@ pub(super) unsafe fn batch<const D: usize, const SHAPE: bool>(
             *xp.add(3 * l + d) = value;
         }
     }
-    // The weights cache, particle by particle (as `gather8` writes its own).
-    let lanes_i = |a: __m256i| {
-        let mut out = [0i32; WIDTH];
-        _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, a);
-        out
+    // The weights cache: each particle's nine weights and fx are the first twelve f32 of its
+    // `Weights` (`repr(C)`): eight as a row of an 8×8 transpose, four by a 4×4 one; its base the
+    // three i64 after them.
+    const {
+        assert!(std::mem::size_of::<Weights<3>>() == 72);
+        assert!(std::mem::offset_of!(Weights<3>, fx) == 36);
+        assert!(std::mem::offset_of!(Weights<3>, base) == 48);
     };
-    let base = next.map(|a| lanes_i(a.base));
-    let fxs = next.map(|a| lanes_f(a.fx));
-    let ws = next.map(|a| a.w.map(|w| lanes_f(w)));
-    for (l, w) in wts.iter_mut().enumerate() {
-        *w = Weights {
-            base: std::array::from_fn(|d| base[d][l] as i64),
-            fx: Vector::<D>::from_fn(|d, _| fxs[d][l]),
-            w: std::array::from_fn(|d| [ws[d][0][l], ws[d][1][l], ws[d][2][l]]),
+    let wp = wts.as_mut_ptr() as *mut u8;
+    let [n0, n1, n2] = next;
+    let rows = transpose8([
+        n0.w[0], n0.w[1], n0.w[2], n1.w[0], n1.w[1], n1.w[2], n2.w[0], n2.w[1],
+    ]);
+    let tail = transpose4([n2.w[2], n0.fx, n1.fx, n2.fx]);
+    for l in 0..WIDTH {
+        let at = wp.add(72 * l) as *mut f32;
+        _mm256_storeu_ps(at, rows[l]);
+        // Register k holds particles k and k + 4.
+        let t = tail[l % 4];
+        let half = if l < 4 {
+            _mm256_castps256_ps128(t)
+        } else {
+            _mm256_extractf128_ps::<1>(t)
         };
+        _mm_storeu_ps(at.add(8), half);
+    }
+    let base = next.map(|n| {
+        [
+            _mm256_cvtepi32_epi64(_mm256_castsi256_si128(n.base)),
+            _mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(n.base)),
+        ]
+    });
+    for half in 0..2 {
+        let [b0, b1, b2] = base.map(|b| b[half]);
+        // (base₀, base₁) of lanes k and k + 2 of the half per register; base₂ on its own.
+        let pairs = [_mm256_unpacklo_epi64(b0, b1), _mm256_unpackhi_epi64(b0, b1)];
+        let mut third = [0i64; 4];
+        _mm256_storeu_si256(third.as_mut_ptr() as *mut __m256i, b2);
+        for (k, pair) in pairs.into_iter().enumerate() {
+            for (lane, v) in [
+                (k, _mm256_castsi256_si128(pair)),
+                (k + 2, _mm256_extracti128_si256::<1>(pair)),
+            ] {
+                let at = wp.add(72 * (4 * half + lane) + 48);
+                _mm_storeu_si128(at as *mut __m128i, v);
+                *(at.add(16) as *mut i64) = third[lane];
+            }
+        }
     }
     for d in 0..3 {
         bounds.lo[d] = _mm256_min_epi32(bounds.lo[d], next[d].base);

@@ -22,7 +22,7 @@
 
 use super::{ParticleSlices, Weights};
 use crate::grid::Node;
-use crate::math::{Matrix, Vector};
+use crate::math::Matrix;
 use core::arch::x86_64::*;
 
 /// Particles per batch.
@@ -454,29 +454,49 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
     _mm256_storeu_pd(xp.add(8), _mm256_unpacklo_pd(u23, v23));
     _mm256_storeu_pd(xp.add(12), _mm256_unpackhi_pd(u23, v23));
 
-    // The weights cache, particle by particle. (`finish8` writes its own the same way: the two
-    // as one shared function cost the 2D step 2% more instructions, measured.)
-    let lanes_f = |a: __m256| {
-        let mut out = [0.0f32; WIDTH];
-        _mm256_storeu_ps(out.as_mut_ptr(), a);
-        out
+    // The weights cache: each particle's six weights and fx are the first eight f32 of its
+    // `Weights` (`repr(C)`), one row of an 8×8 transpose; its base the two i64 after them.
+    let rows = super::finish8::transpose8([
+        n0.w[0], n0.w[1], n0.w[2], n1.w[0], n1.w[1], n1.w[2], n0.fx, n1.fx,
+    ]);
+    const {
+        assert!(std::mem::size_of::<Weights<2>>() == 48);
+        assert!(std::mem::offset_of!(Weights<2>, fx) == 24);
+        assert!(std::mem::offset_of!(Weights<2>, base) == 32);
     };
-    let lanes_i = |a: __m256i| {
-        let mut out = [0i32; WIDTH];
-        _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, a);
-        out
-    };
-    let axes = [n0, n1];
-    let base = axes.map(|a| lanes_i(a.base));
-    let fxs = axes.map(|a| lanes_f(a.fx));
-    let ws = axes.map(|a| a.w.map(lanes_f));
+    let wp = wts.as_mut_ptr() as *mut u8;
     for (l, &p) in LANE_PARTICLE.iter().enumerate() {
-        wts[p] = Weights {
-            base: std::array::from_fn(|d| base[d][l] as i64),
-            fx: Vector::<D>::from_fn(|d, _| fxs[d][l]),
-            w: std::array::from_fn(|d| [ws[d][0][l], ws[d][1][l], ws[d][2][l]]),
-        };
+        _mm256_storeu_ps(wp.add(48 * p) as *mut f32, rows[l]);
     }
+    // Lanes l and l + 2 of a half: (base₀, base₁) as i64 in each 128-bit half.
+    let wide = |b: __m256i, half: bool| {
+        let h = if half {
+            _mm256_extracti128_si256::<1>(b)
+        } else {
+            _mm256_castsi256_si128(b)
+        };
+        _mm256_cvtepi32_epi64(h)
+    };
+    for half in [false, true] {
+        let (b0, b1) = (wide(n0.base, half), wide(n1.base, half));
+        let first = if half { 4 } else { 0 };
+        for (k, pair) in [_mm256_unpacklo_epi64(b0, b1), _mm256_unpackhi_epi64(b0, b1)]
+            .into_iter()
+            .enumerate()
+        {
+            // `pair` holds lanes first + k and first + k + 2.
+            let (a, b) = (LANE_PARTICLE[first + k], LANE_PARTICLE[first + k + 2]);
+            _mm_storeu_si128(
+                wp.add(48 * a + 32) as *mut __m128i,
+                _mm256_castsi256_si128(pair),
+            );
+            _mm_storeu_si128(
+                wp.add(48 * b + 32) as *mut __m128i,
+                _mm256_extracti128_si256::<1>(pair),
+            );
+        }
+    }
+    let axes = [n0, n1];
     for d in 0..2 {
         bounds.lo[d] = _mm256_min_epi32(bounds.lo[d], axes[d].base);
         bounds.hi[d] = _mm256_max_epi32(bounds.hi[d], axes[d].base);
