@@ -1889,30 +1889,10 @@ fn gather_particles<const D: usize, const FLIP: bool, const SHAPE: bool>(
         }
         #[cfg(all(target_arch = "x86_64", not(feature = "f64")))]
         if let (Some(k), Some(lb)) = (&lanes3, &mut lane_bounds) {
-            const W: usize = finish8::WIDTH;
-            while p + W <= n && !(any_fixed && fixed[p..p + W].contains(&true)) {
-                let mut sums = [[V4::zero(); 4]; W];
-                // With `SHAPE` the shape functions' gradient too, as its three columns.
-                let mut grads = [[V4::zero(); 3]; W];
-                for l in 0..W {
-                    let wts = &all_wts[p + l];
-                    let block = stencil_block(nodes, grid_index(&wts.base, lo_g, strides), span);
-                    let (vp, t, _) = stencil_sums::<D, false>(block, &[], wts, s0, s1);
-                    sums[l] = [vp, t[0], t[1], t[2]];
-                    if SHAPE {
-                        let dw = shape_derivatives(wts, ctx.dx);
-                        grads[l] = shape_gradient_columns(block, wts, &dw, s0, s1);
-                    }
-                }
-                // SAFETY: AVX2 and FMA are present and `k.fits()`; D = 3 and eight particles.
-                let done =
-                    unsafe { finish8::batch::<D, SHAPE>(k, &sums, &grads, slices!(p..p + W), lb) };
-                if !done {
-                    break;
-                }
-                p += W;
-            }
-            end = n.min(p + W);
+            let grid = (nodes, lo_g, strides);
+            // SAFETY: AVX2 and FMA are present and `k.fits()`.
+            p = unsafe { finish8::run::<D, SHAPE>(k, grid, slices!(..), fixed, any_fixed, p, lb) };
+            end = n.min(p + finish8::WIDTH);
         }
         for p in p..end {
             gather_one!(p);

@@ -15,7 +15,9 @@
 
 use super::gather8::{axis_weights, transpose4, AxisWeights, LaneBounds};
 use super::node4::V4;
+use super::{grid_index, shape_derivatives, shape_gradient_columns, stencil_block, stencil_sums};
 use super::{ParticleSlices, Weights};
+use crate::grid::Node;
 use crate::math::Matrix;
 use core::arch::x86_64::*;
 
@@ -128,6 +130,50 @@ unsafe fn below(b: __m256i, limit: u64) -> bool {
     _mm256_movemask_epi8(_mm256_cmpeq_epi32(_mm256_max_epu32(b, top), top)) == -1
 }
 
+/// Grid-to-particle of the consecutive batches of a chunk from particle `from` on: the stencil
+/// sums per particle (and, where `SHAPE`, the shape functions' gradient), the rest by [`batch`].
+/// Returns where it stopped, as `gather8::run`: at the first batch that must take the scalar path
+/// (one with a clamped particle where `any_fixed`, or one [`batch`] refuses), or at the chunk's
+/// last, partial batch. `grid` is the nodes, the grid's first node and its strides.
+///
+/// # Safety
+/// As [`batch`].
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
+    k: &Consts,
+    (nodes, lo, strides): (&[Node], &[i64; D], &[usize; D]),
+    mut s: ParticleSlices<'_, D>,
+    fixed: &[bool],
+    any_fixed: bool,
+    from: usize,
+    bounds: &mut LaneBounds,
+) -> usize {
+    let n = s.x.len();
+    assert!(D == 3 && s.wts.len() == n && fixed.len() == n);
+    let (s0, s1) = (strides[0], strides[1]);
+    let span = 2 * s0 + 2 * s1 + 3;
+    let mut p = from;
+    while p + WIDTH <= n && !(any_fixed && fixed[p..p + WIDTH].contains(&true)) {
+        let mut sums = [[V4::zero(); 4]; WIDTH];
+        let mut grads = [[V4::zero(); 3]; WIDTH];
+        for l in 0..WIDTH {
+            let wts = &s.wts[p + l];
+            let block = stencil_block(nodes, grid_index(&wts.base, lo, strides), span);
+            let (vp, t, _) = stencil_sums::<D, false>(block, &[], wts, s0, s1);
+            sums[l] = [vp, t[0], t[1], t[2]];
+            if SHAPE {
+                let dw = shape_derivatives(wts, k.dx);
+                grads[l] = shape_gradient_columns(block, wts, &dw, s0, s1);
+            }
+        }
+        if !batch::<D, SHAPE>(k, &sums, &grads, s.range(p..p + WIDTH), bounds) {
+            break;
+        }
+        p += WIDTH;
+    }
+    p
+}
+
 /// Completes grid-to-particle for the eight particles of the slices (all free), whose stencil
 /// sums are `sums` (and, where `SHAPE`, F follows the shape functions' gradient, whose columns
 /// are `grads`); true if done, false (nothing written) where the batch must take the scalar
@@ -137,7 +183,8 @@ unsafe fn below(b: __m256i, limit: u64) -> bool {
 /// The CPU must have AVX2 and FMA, [`Consts::fits`] must hold, `D` = 3, and every slice holds
 /// eight particles.
 #[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn batch<const D: usize, const SHAPE: bool>(
+#[inline]
+unsafe fn batch<const D: usize, const SHAPE: bool>(
     k: &Consts,
     sums: &[Sums; WIDTH],
     grads: &[[V4; 3]; WIDTH],
