@@ -15,7 +15,7 @@
 
 use super::gather8::{axis_weights, transpose4, AxisWeights, LaneBounds};
 use super::node4::V4;
-use super::{grid_index, shape_derivatives, shape_gradient_columns, stencil_block, stencil_sums};
+use super::{grid_index, shape_derivatives, shape_gradient_columns, stencil_block};
 use super::{ParticleSlices, Weights};
 use crate::grid::Node;
 use crate::math::Matrix;
@@ -40,8 +40,73 @@ impl Consts {
     }
 }
 
-/// One particle's stencil sums: v_p, t_0, t_1 and t_2 (see `stencil_sums`).
-pub(super) type Sums = [V4; 4];
+/// The stencil sums v_p, t_0, t_1 and t_2 (see `stencil_sums`) of particles l and l + 4 of a batch,
+/// one in each half of a register.
+type PairSums = [__m256; 4];
+
+/// [`stencil_sums`] (3D, without FLIP) for two particles at once, particle `a` in the low half of
+/// every register and `b` in the high half: each half does its particle's operations in the same
+/// order, so the sums are the same bits, and a node of each costs one load, one insert, one
+/// shuffle, one product and the sums, where two particles apart cost twice the shuffles and sums.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn stencil_sums_pair<const D: usize>(
+    (block_a, wa): (&[Node], &Weights<D>),
+    (block_b, wb): (&[Node], &Weights<D>),
+    s0: usize,
+    s1: usize,
+) -> PairSums {
+    let span = 2 * s0 + 2 * s1 + 3;
+    assert!(D == 3 && block_a.len() >= span && block_b.len() >= span);
+    let half = |w: &Weights<D>| _mm_setr_ps(w.w[2][0], w.w[2][1], w.w[2][2], 0.0);
+    let wk4 = _mm256_set_m128(half(wb), half(wa));
+    let (pa, pb) = (
+        block_a.as_ptr() as *const f32,
+        block_b.as_ptr() as *const f32,
+    );
+    let zero = _mm256_setzero_ps();
+    let offset = |a: __m256, b: __m256, o: usize| match o {
+        0 => a,
+        1 => _mm256_add_ps(a, b),
+        _ => _mm256_add_ps(a, _mm256_add_ps(b, b)),
+    };
+    let (mut vp, mut t) = (zero, [zero; 3]);
+    for i in 0..3 {
+        let mut si = zero;
+        for jj in 0..3 {
+            let (wija, wijb) = (wa.w[0][i] * wa.w[1][jj], wb.w[0][i] * wb.w[1][jj]);
+            let wrow = _mm256_mul_ps(_mm256_set_m128(_mm_set1_ps(wijb), _mm_set1_ps(wija)), wk4);
+            let mut row = i * s0 + jj * s1;
+            if i + jj > 0 {
+                // As `V4::then`: the row's loads wait for the previous row's sums into t_2.
+                core::arch::asm!("/* {0} {1} */", inout(reg) row, in(ymm_reg) t[2],
+                    options(pure, nomem, nostack, preserves_flags));
+            }
+            let mut sij = zero;
+            for k in 0..3 {
+                let at = 4 * (row + k);
+                // SAFETY: row + k ≤ 2·s0 + 2·s1 + 2 < span ≤ both blocks' lengths (asserted).
+                let node = _mm256_insertf128_ps::<1>(
+                    _mm256_castps128_ps256(_mm_loadu_ps(pa.add(at))),
+                    _mm_loadu_ps(pb.add(at)),
+                );
+                let w = match k {
+                    0 => _mm256_permute_ps::<0x00>(wrow),
+                    1 => _mm256_permute_ps::<0x55>(wrow),
+                    _ => _mm256_permute_ps::<0xAA>(wrow),
+                };
+                let wv = _mm256_mul_ps(node, w);
+                sij = if k == 0 { wv } else { _mm256_add_ps(sij, wv) };
+                t[2] = offset(t[2], wv, k);
+            }
+            si = if jj == 0 { sij } else { _mm256_add_ps(si, sij) };
+            t[1] = offset(t[1], sij, jj);
+        }
+        vp = if i == 0 { si } else { _mm256_add_ps(vp, si) };
+        t[0] = offset(t[0], si, i);
+    }
+    [vp, t[0], t[1], t[2]]
+}
 
 #[target_feature(enable = "avx2,fma")]
 #[inline]
@@ -131,7 +196,8 @@ unsafe fn below(b: __m256i, limit: u64) -> bool {
 }
 
 /// Grid-to-particle of the consecutive batches of a chunk from particle `from` on: the stencil
-/// sums per particle (and, where `SHAPE`, the shape functions' gradient), the rest by [`batch`].
+/// sums two particles at a time (and, where `SHAPE`, the shape functions' gradient per particle),
+/// the rest by [`batch`].
 /// Returns where it stopped, as `gather8::run`: at the first batch that must take the scalar path
 /// (one with a clamped particle where `any_fixed`, or one [`batch`] refuses), or at the chunk's
 /// last, partial batch. `grid` is the nodes, the grid's first node and its strides.
@@ -154,16 +220,19 @@ pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
     let span = 2 * s0 + 2 * s1 + 3;
     let mut p = from;
     while p + WIDTH <= n && !(any_fixed && fixed[p..p + WIDTH].contains(&true)) {
-        let mut sums = [[V4::zero(); 4]; WIDTH];
+        let mut sums = [[_mm256_setzero_ps(); 4]; WIDTH / 2];
         let mut grads = [[V4::zero(); 3]; WIDTH];
-        for l in 0..WIDTH {
-            let wts = &s.wts[p + l];
-            let block = stencil_block(nodes, grid_index(&wts.base, lo, strides), span);
-            let (vp, t, _) = stencil_sums::<D, false>(block, &[], wts, s0, s1);
-            sums[l] = [vp, t[0], t[1], t[2]];
-            if SHAPE {
+        let block =
+            |wts: &Weights<D>| stencil_block(nodes, grid_index(&wts.base, lo, strides), span);
+        for l in 0..WIDTH / 2 {
+            let (wa, wb) = (&s.wts[p + l], &s.wts[p + l + 4]);
+            sums[l] = stencil_sums_pair((block(wa), wa), (block(wb), wb), s0, s1);
+        }
+        if SHAPE {
+            for l in 0..WIDTH {
+                let wts = &s.wts[p + l];
                 let dw = shape_derivatives(wts, k.dx);
-                grads[l] = shape_gradient_columns(block, wts, &dw, s0, s1);
+                grads[l] = shape_gradient_columns(block(wts), wts, &dw, s0, s1);
             }
         }
         if !batch::<D, SHAPE>(k, &sums, &grads, s.range(p..p + WIDTH), bounds) {
@@ -186,7 +255,7 @@ pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
 #[inline]
 unsafe fn batch<const D: usize, const SHAPE: bool>(
     k: &Consts,
-    sums: &[Sums; WIDTH],
+    sums: &[PairSums; WIDTH / 2],
     grads: &[[V4; 3]; WIDTH],
     s: ParticleSlices<'_, D>,
     bounds: &mut LaneBounds,
@@ -209,11 +278,8 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
     let (c, f, f_lo) = (as3(c), as3(f), as3(f_lo));
 
     // The sums: quantity q of particles l and l + 4 in one register, transposed to components.
-    let sum_lanes: [[__m256; 4]; 4] = std::array::from_fn(|q| {
-        transpose4(std::array::from_fn(|l| {
-            _mm256_set_m128(sums[l + 4][q].raw(), sums[l][q].raw())
-        }))
-    });
+    let sum_lanes: [[__m256; 4]; 4] =
+        std::array::from_fn(|q| transpose4(std::array::from_fn(|l| sums[l][q])));
     let [vp, t0, t1, t2] = sum_lanes;
     let t = [t0, t1, t2];
     let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
