@@ -14,8 +14,7 @@
 //! keeps fewer registers live than storing at the end.
 
 use super::gather8::{axis_weights, transpose4, AxisWeights, LaneBounds};
-use super::node4::V4;
-use super::{grid_index, shape_derivatives, shape_gradient_columns, stencil_block};
+use super::{grid_index, shape_derivatives, stencil_block};
 use super::{ParticleSlices, Weights};
 use crate::grid::Node;
 use crate::math::Matrix;
@@ -195,9 +194,61 @@ unsafe fn below(b: __m256i, limit: u64) -> bool {
     _mm256_movemask_epi8(_mm256_cmpeq_epi32(_mm256_max_epu32(b, top), top)) == -1
 }
 
+/// The 3D shape functions' gradient (`shape_gradient_columns`: its three columns) for two
+/// particles at once, `a` in the low half of every register and `b` in the high half, each half
+/// with its particle's operations in the same order: the same bits.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn shape_gradient_pair<const D: usize>(
+    (block_a, wa): (&[Node], &Weights<D>),
+    (block_b, wb): (&[Node], &Weights<D>),
+    dx: f32,
+    s0: usize,
+    s1: usize,
+) -> [__m256; 3] {
+    let span = 2 * s0 + 2 * s1 + 3;
+    assert!(D == 3 && block_a.len() >= span && block_b.len() >= span);
+    let (da, db) = (shape_derivatives(wa, dx), shape_derivatives(wb, dx));
+    let pair = |a: f32, b: f32| _mm256_set_m128(_mm_set1_ps(b), _mm_set1_ps(a));
+    let wk: [__m256; 3] = std::array::from_fn(|k| pair(wa.w[2][k], wb.w[2][k]));
+    let dwk: [__m256; 3] = std::array::from_fn(|k| pair(da[2][k], db[2][k]));
+    let (pa, pb) = (
+        block_a.as_ptr() as *const f32,
+        block_b.as_ptr() as *const f32,
+    );
+    let zero = _mm256_setzero_ps();
+    let mut g = [zero; 3];
+    for i in 0..3 {
+        let (mut p0, mut p1, mut p2) = (zero, zero, zero);
+        for j in 0..3 {
+            let row = i * s0 + j * s1;
+            let (mut a, mut b) = (zero, zero);
+            for k in 0..3 {
+                let at = 4 * (row + k);
+                // SAFETY: row + k ≤ 2·s0 + 2·s1 + 2 < span ≤ both blocks' lengths (asserted).
+                let node = _mm256_insertf128_ps::<1>(
+                    _mm256_castps128_ps256(_mm_loadu_ps(pa.add(at))),
+                    _mm_loadu_ps(pb.add(at)),
+                );
+                a = _mm256_add_ps(a, _mm256_mul_ps(node, wk[k]));
+                b = _mm256_add_ps(b, _mm256_mul_ps(node, dwk[k]));
+            }
+            let (wj, dwj) = (pair(wa.w[1][j], wb.w[1][j]), pair(da[1][j], db[1][j]));
+            p0 = _mm256_add_ps(p0, _mm256_mul_ps(a, wj));
+            p1 = _mm256_add_ps(p1, _mm256_mul_ps(a, dwj));
+            p2 = _mm256_add_ps(p2, _mm256_mul_ps(b, wj));
+        }
+        let (wi, dwi) = (pair(wa.w[0][i], wb.w[0][i]), pair(da[0][i], db[0][i]));
+        g[0] = _mm256_add_ps(g[0], _mm256_mul_ps(p0, dwi));
+        g[1] = _mm256_add_ps(g[1], _mm256_mul_ps(p1, wi));
+        g[2] = _mm256_add_ps(g[2], _mm256_mul_ps(p2, wi));
+    }
+    g
+}
+
 /// Grid-to-particle of the consecutive batches of a chunk from particle `from` on: the stencil
-/// sums two particles at a time (and, where `SHAPE`, the shape functions' gradient per particle),
-/// the rest by [`batch`].
+/// sums (and, where `SHAPE`, the shape functions' gradient) two particles at a time, the rest by
+/// [`batch`].
 /// Returns where it stopped, as `gather8::run`: at the first batch that must take the scalar path
 /// (one with a clamped particle where `any_fixed`, or one [`batch`] refuses), or at the chunk's
 /// last, partial batch. `grid` is the nodes, the grid's first node and its strides.
@@ -221,7 +272,7 @@ pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
     let mut p = from;
     while p + WIDTH <= n && !(any_fixed && fixed[p..p + WIDTH].contains(&true)) {
         let mut sums = [[_mm256_setzero_ps(); 4]; WIDTH / 2];
-        let mut grads = [[V4::zero(); 3]; WIDTH];
+        let mut grads = [[_mm256_setzero_ps(); 3]; WIDTH / 2];
         let block =
             |wts: &Weights<D>| stencil_block(nodes, grid_index(&wts.base, lo, strides), span);
         for l in 0..WIDTH / 2 {
@@ -229,10 +280,9 @@ pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
             sums[l] = stencil_sums_pair((block(wa), wa), (block(wb), wb), s0, s1);
         }
         if SHAPE {
-            for l in 0..WIDTH {
-                let wts = &s.wts[p + l];
-                let dw = shape_derivatives(wts, k.dx);
-                grads[l] = shape_gradient_columns(block(wts), wts, &dw, s0, s1);
+            for l in 0..WIDTH / 2 {
+                let (wa, wb) = (&s.wts[p + l], &s.wts[p + l + 4]);
+                grads[l] = shape_gradient_pair((block(wa), wa), (block(wb), wb), k.dx, s0, s1);
             }
         }
         if !batch::<D, SHAPE>(k, &sums, &grads, s.range(p..p + WIDTH), bounds) {
@@ -256,7 +306,7 @@ pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
 unsafe fn batch<const D: usize, const SHAPE: bool>(
     k: &Consts,
     sums: &[PairSums; WIDTH / 2],
-    grads: &[[V4; 3]; WIDTH],
+    grads: &[[__m256; 3]; WIDTH / 2],
     s: ParticleSlices<'_, D>,
     bounds: &mut LaneBounds,
 ) -> bool {
@@ -426,9 +476,7 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
         // Column c of particles l and l + 4 in one register, transposed to its entries.
         let mut g = [_mm256_setzero_ps(); 9];
         for c in 0..3 {
-            let col = transpose4(std::array::from_fn(|l| {
-                _mm256_set_m128(grads[l + 4][c].raw(), grads[l][c].raw())
-            }));
+            let col = transpose4(std::array::from_fn(|l| grads[l][c]));
             for r in 0..3 {
                 g[r + 3 * c] = col[r];
             }
