@@ -390,8 +390,10 @@ mod wide {
             // k = 0: vij; k = 1: vij + c2; k = 2: vij + (c2 + c2), as `add_offset`.
             let val01 = _mm256_set_m128(_mm_add_ps(vij, c2r), vij);
             let val2 = _mm_add_ps(vij, c2x2);
-            let w01 = _mm256_mul_ps(_mm256_set1_ps(wij), wk01);
-            let w2 = _mm_mul_ps(_mm_set1_ps(wij), wk2);
+            // One broadcast of w_ij for both products.
+            let bw = _mm256_set1_ps(wij);
+            let w01 = _mm256_mul_ps(bw, wk01);
+            let w2 = _mm_mul_ps(_mm256_castps256_ps128(bw), wk2);
             // SAFETY: nodes jj·s1 .. jj·s1 + 3 lie in `plane` (asserted above); a node is 4 f32.
             let at = plane.as_mut_ptr().add(jj * s1) as *mut f32;
             let n01 = _mm256_loadu_ps(at);
