@@ -714,6 +714,19 @@ fn third_axis_weights<const D: usize>(w: &[[Real; 3]; D]) -> [Real; 3] {
     }
 }
 
+/// The second axis' three weights in lanes 0–2 of one vector, by one load: lane 3 is the next
+/// value of the structure (`Weights` is `repr(C)`, so the four values from `w[1][0]` lie inside
+/// it) and is never used.
+#[inline(always)]
+fn second_axis_weights<const D: usize>(wts: &Weights<D>) -> V4 {
+    const { assert!(std::mem::offset_of!(Weights<2>, w) == 0) };
+    debug_assert!(std::mem::size_of::<Weights<D>>() >= 7 * std::mem::size_of::<Real>());
+    // SAFETY: w[1][0] is the fourth value of the structure, which holds at least seven (D ≥ 2:
+    // six weights and fx), so the four from it are inside; any bits are a valid f32/f64.
+    // The pointer comes from the whole structure, so the read may cover fx too.
+    V4::load(unsafe { &*((wts as *const Weights<D> as *const Real).add(3) as *const [Real; 4]) })
+}
+
 /// Number of stencil nodes along the third (padded) axis: 3 in 3D, 1 in 2D.
 #[inline(always)]
 const fn third_axis_len(d: usize) -> usize {
@@ -1287,7 +1300,7 @@ fn scatter_into<const D: usize>(
         let wk = third_axis_weights(&wts.w);
         let block = stencil_block_mut(nodes, grid_index(&wts.base, &lo, &strides), span);
         // In 2D a plane's three products w_i·w_j in one multiply, as in grid-to-particle.
-        let w1 = V4::load(&[wts.w[1][0], wts.w[1][1], wts.w[1][2], 0.0]);
+        let w1 = second_axis_weights(wts);
         for i in 0..3 {
             let wi = wts.w[0][i];
             let wplane = V4::splat(wi).mul(w1);
@@ -2015,7 +2028,7 @@ fn stencil_sums<const D: usize, const FLIP: bool>(
     // them to the stack. An ordering hint only: the arithmetic is unchanged. (In 2D, with one node
     // per row and no spills, the same hint cost instructions: measured.)
     // In 2D the three products w_i·w_j of a plane in one multiply, each node's splat from it.
-    let w1 = V4::load(&[wts.w[1][0], wts.w[1][1], wts.w[1][2], 0.0]);
+    let w1 = second_axis_weights(wts);
     for i in 0..3 {
         let mut si = V4::zero();
         let wplane = V4::splat(wts.w[0][i]).mul(w1);
