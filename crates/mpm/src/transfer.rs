@@ -1075,24 +1075,32 @@ fn momenta_batches<const D: usize, const VISCOUS: bool>(
             fbr[r] = s;
         }
         let mut affine: LaneMatrix<D> = [[zero; D]; D];
-        for r in 0..D {
-            for c in 0..D {
-                let mut s = lanes::mul(pe[r][0], f[c][0]);
-                for m in 1..D {
-                    s = lanes::add(s, lanes::mul(pe[r][m], f[c][m]));
+        // A = stress(r, c)·scale·V + C(r, c)·m; the two forms of C in two loops, so that each
+        // loop is plain (one loop with a choice in it was not unrolled in 3D: measured).
+        let stress = |r: usize, c: usize| {
+            let mut s = lanes::mul(pe[r][0], f[c][0]);
+            for m in 1..D {
+                s = lanes::add(s, lanes::mul(pe[r][m], f[c][m]));
+            }
+            lanes::add(s, lanes::neg(lanes::mul(lanes::splat(bm[r]), fbr[c])))
+        };
+        if let Some(cm) = &cm {
+            for r in 0..D {
+                for c in 0..D {
+                    let a = lanes::mul(stress(r, c), vscale);
+                    affine[r][c] = lanes::add(a, lanes::mul(cm[r][c], mass));
                 }
-                let s = lanes::add(s, lanes::neg(lanes::mul(lanes::splat(bm[r]), fbr[c])));
-                let cc = match &cm {
-                    Some(cm) => cm[r][c],
-                    None => {
-                        let mut cc = zero;
-                        for l in 0..WIDTH {
-                            cc[l] = cs[idx[l]][(r, c)];
-                        }
-                        cc
+            }
+        } else {
+            for r in 0..D {
+                for c in 0..D {
+                    let mut cc = zero;
+                    for l in 0..WIDTH {
+                        cc[l] = cs[idx[l]][(r, c)];
                     }
-                };
-                affine[r][c] = lanes::add(lanes::mul(s, vscale), lanes::mul(cc, mass));
+                    let a = lanes::mul(stress(r, c), vscale);
+                    affine[r][c] = lanes::add(a, lanes::mul(cc, mass));
+                }
             }
         }
         if let (true, Some(cm)) = (VISCOUS, &cm) {
