@@ -107,10 +107,20 @@ fn a_particle_leaving_the_domain_inside_a_batch_leaves_the_per_particle_state_an
 
 #[test]
 fn the_wide_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials() {
-    let (mut params, mut mats, mut ps) = strip();
+    let (params, mats, ps) = strip();
+    viscosity_and_two_materials(params, mats, ps, 1500);
+}
+
+/// A viscosity, and a stiffer second elastomer for particles 10..13 (a batch of mixed materials)
+/// and 40..48 (a whole batch of it): the lane forms give the baseline's bits, and the viscosity
+/// acts (without it the run ends elsewhere).
+fn viscosity_and_two_materials<const D: usize>(
+    mut params: SimParams,
+    mut mats: Vec<Material>,
+    mut ps: ParticleSet<D>,
+    steps: usize,
+) {
     params.viscosity = 1.0;
-    // A stiffer second elastomer for particles 10..13 (a batch of mixed materials) and 40..48 (a
-    // whole batch of it).
     mats.push(Material::NeoHookean(NeoHookean::new(
         40000.0,
         20.0 * 40000.0,
@@ -118,25 +128,14 @@ fn the_wide_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials() 
     for p in (10..13).chain(40..48) {
         ps.material[p] = 1;
     }
-    let (lanes, e1) = run_with(
-        Simd::detect(),
-        params.clone(),
-        mats.clone(),
-        ps.clone(),
-        1500,
-    );
-    let (scalar, e2) = run_with(
-        Simd::Baseline,
-        params.clone(),
-        mats.clone(),
-        ps.clone(),
-        1500,
-    );
+    let run =
+        |simd, params: &SimParams| run_with(simd, params.clone(), mats.clone(), ps.clone(), steps);
+    let (lanes, e1) = run(Simd::detect(), &params);
+    let (scalar, e2) = run(Simd::Baseline, &params);
     assert_eq!((e1, e2), (None, None));
     assert!(bit_identical(&lanes, &scalar));
-    // The viscosity acted: without it the run ends elsewhere.
     params.viscosity = 0.0;
-    let (elastic, _) = run_with(Simd::detect(), params, mats, ps, 1500);
+    let (elastic, _) = run(Simd::detect(), &params);
     assert!(!bit_identical(&elastic, &lanes));
 }
 
@@ -209,34 +208,8 @@ fn a_3d_particle_leaving_the_domain_inside_a_batch_leaves_the_per_particle_state
 
 #[test]
 fn the_wide_3d_stress_gives_the_baseline_bits_with_a_viscosity_and_two_materials() {
-    let (mut params, mut mats, mut ps) = block_3d(false);
-    params.viscosity = 1.0;
-    mats.push(Material::NeoHookean(NeoHookean::new(
-        40000.0,
-        20.0 * 40000.0,
-    )));
-    for p in (10..13).chain(40..48) {
-        ps.material[p] = 1;
-    }
-    let (lanes, e1) = run_with(
-        Simd::detect(),
-        params.clone(),
-        mats.clone(),
-        ps.clone(),
-        300,
-    );
-    let (scalar, e2) = run_with(
-        Simd::Baseline,
-        params.clone(),
-        mats.clone(),
-        ps.clone(),
-        300,
-    );
-    assert_eq!((e1, e2), (None, None));
-    assert!(bit_identical(&lanes, &scalar));
-    params.viscosity = 0.0;
-    let (elastic, _) = run_with(Simd::detect(), params, mats, ps, 300);
-    assert!(!bit_identical(&elastic, &lanes));
+    let (params, mats, ps) = block_3d(false);
+    viscosity_and_two_materials(params, mats, ps, 300);
 }
 
 #[test]

@@ -220,8 +220,8 @@ pub(super) unsafe fn run<const D: usize, const SHAPE: bool>(
 }
 
 /// Grid-to-particle of the eight particles of the slices (all free), as the scalar loop of
-/// `gather_particles` does it (with F from the shape functions' gradient where `SHAPE`); true if done, false (nothing written) where the batch must take the
-/// scalar path.
+/// `gather_particles` does it (with F from the shape functions' gradient where `SHAPE`); true if
+/// done, false (nothing written) where the batch must take the scalar path.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA, and [`Consts::fits`] must hold; `nodes` is the grid's nodes,
