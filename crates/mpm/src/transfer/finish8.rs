@@ -13,7 +13,7 @@
 //! state and error as before. Once they pass, each result is stored as soon as it is known, which
 //! keeps fewer registers live than storing at the end.
 
-use super::gather8::{axis_weights, transpose4, AxisWeights, LaneBounds};
+use super::gather8::{all_finite, axis_weights, lanes_f, transpose4, AxisWeights, LaneBounds};
 use super::{grid_index, shape_derivatives, stencil_block};
 use super::{ParticleSlices, Weights};
 use crate::grid::Node;
@@ -105,14 +105,6 @@ unsafe fn stencil_sums_pair<const D: usize>(
         t[0] = offset(t[0], si, i);
     }
     [vp, t[0], t[1], t[2]]
-}
-
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-unsafe fn lanes_f(a: __m256) -> [f32; WIDTH] {
-    let mut out = [0.0; WIDTH];
-    _mm256_storeu_ps(out.as_mut_ptr(), a);
-    out
 }
 
 /// The 8×8 transpose: `out[j]` lane i = `r[i]` lane j.
@@ -332,15 +324,8 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
         std::array::from_fn(|q| transpose4(std::array::from_fn(|l| sums[l][q])));
     let [vp, t0, t1, t2] = sum_lanes;
     let t = [t0, t1, t2];
-    let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
-    for d in 0..3 {
-        let ok = _mm256_cmp_ps::<_CMP_LT_OQ>(
-            _mm256_and_ps(vp[d], abs_mask),
-            _mm256_set1_ps(f32::INFINITY),
-        );
-        if _mm256_movemask_ps(ok) != 0xff {
-            return false;
-        }
+    if !(all_finite(vp[0]) && all_finite(vp[1]) && all_finite(vp[2])) {
+        return false;
     }
 
     // fx of the current weights, from the cache.

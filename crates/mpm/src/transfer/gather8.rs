@@ -91,6 +91,26 @@ impl LaneBounds {
     }
 }
 
+/// Whether all eight lanes are finite: |a| < ∞, false for ±∞ and NaN (as `V4::finite_lanes`).
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(super) unsafe fn all_finite(a: __m256) -> bool {
+    let abs = _mm256_and_ps(a, _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff)));
+    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(
+        abs,
+        _mm256_set1_ps(f32::INFINITY),
+    )) == 0xff
+}
+
+/// The eight lanes of `a` as an array.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(super) unsafe fn lanes_f(a: __m256) -> [f32; WIDTH] {
+    let mut out = [0.0; WIDTH];
+    _mm256_storeu_ps(out.as_mut_ptr(), a);
+    out
+}
+
 /// The stencil of one axis for eight particles, as `weights_in_range` computes it.
 #[derive(Clone, Copy)]
 pub(super) struct AxisWeights {
@@ -363,14 +383,7 @@ unsafe fn batch<const D: usize, const SHAPE: bool>(
             };
         }
     }
-    let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
-    let finite = |a: __m256| {
-        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(
-            _mm256_and_ps(a, abs_mask),
-            _mm256_set1_ps(f32::INFINITY),
-        )) == 0xff
-    };
-    if !(finite(vp[0]) && finite(vp[1])) {
+    if !(all_finite(vp[0]) && all_finite(vp[1])) {
         return false;
     }
 

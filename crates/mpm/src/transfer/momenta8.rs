@@ -9,7 +9,7 @@
 //! between the loads and the stores is untouched: the same bits.
 
 use super::finish8;
-use super::gather8::transpose4;
+use super::gather8::{lanes_f, transpose4};
 use super::lanes::{LaneMatrix, Lanes, WIDTH};
 use super::{ParticleMomentum, Weights};
 use crate::math::{Matrix, Vector};
@@ -26,14 +26,6 @@ unsafe fn permute(a: __m256, order: &[i32; 8]) -> __m256 {
     _mm256_permutevar8x32_ps(a, _mm256_loadu_si256(order.as_ptr() as *const __m256i))
 }
 
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-unsafe fn lanes_of(a: __m256) -> Lanes {
-    let mut out = [0.0; WIDTH];
-    _mm256_storeu_ps(out.as_mut_ptr(), a);
-    out
-}
-
 /// Eight consecutive D×D matrices as lane arrays, `m[row][column][particle]`.
 ///
 /// # Safety
@@ -47,7 +39,7 @@ pub(super) unsafe fn load_matrices<const D: usize>(ms: &[Matrix<D>]) -> LaneMatr
         // SAFETY (layout): a Matrix<3> is nine f32, column-major.
         let ms = std::slice::from_raw_parts(ms.as_ptr() as *const Matrix<3>, WIDTH);
         for (e, lanes) in finish8::load_matrices(ms).into_iter().enumerate() {
-            m[e % 3][e / 3] = lanes_of(lanes);
+            m[e % 3][e / 3] = lanes_f(lanes);
         }
         return m;
     }
@@ -55,7 +47,7 @@ pub(super) unsafe fn load_matrices<const D: usize>(ms: &[Matrix<D>]) -> LaneMatr
     let p = ms.as_ptr() as *const f32;
     let e = transpose4(std::array::from_fn(|q| _mm256_loadu_ps(p.add(8 * q))));
     for (k, e) in e.into_iter().enumerate() {
-        m[k % 2][k / 2] = lanes_of(permute(e, &TO_NATURAL));
+        m[k % 2][k / 2] = lanes_f(permute(e, &TO_NATURAL));
     }
     m
 }
@@ -73,7 +65,7 @@ pub(super) unsafe fn load_vectors<const D: usize>(vs: &[Vector<D>]) -> [Lanes; D
     if D == 3 {
         // SAFETY (layout): a Vector<3> is three f32; component d of particle l is 3·l + d.
         for (d, v) in v.iter_mut().enumerate() {
-            *v = lanes_of(_mm256_i32gather_ps::<4>(p.add(d), finish8::strided(3)));
+            *v = lanes_f(_mm256_i32gather_ps::<4>(p.add(d), finish8::strided(3)));
         }
         return v;
     }
@@ -82,8 +74,8 @@ pub(super) unsafe fn load_vectors<const D: usize>(vs: &[Vector<D>]) -> [Lanes; D
     // (x0 x1 x4 x5 | x2 x3 x6 x7) in 64-bit pairs → particle order.
     let order =
         |s: __m256| _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(s)));
-    v[0] = lanes_of(order(_mm256_shuffle_ps::<0x88>(a, b)));
-    v[1] = lanes_of(order(_mm256_shuffle_ps::<0xDD>(a, b)));
+    v[0] = lanes_f(order(_mm256_shuffle_ps::<0x88>(a, b)));
+    v[1] = lanes_f(order(_mm256_shuffle_ps::<0xDD>(a, b)));
     v
 }
 
@@ -103,7 +95,7 @@ pub(super) unsafe fn load_fx<const D: usize>(wts: &[Weights<D>]) -> [Lanes; D] {
     for (d, fx) in fx.iter_mut().enumerate() {
         // SAFETY: particle l's fx[d] is `stride·l` f32 past the first particle's, inside `wts`.
         let first: *const f32 = &wts[0].fx[d];
-        *fx = lanes_of(_mm256_i32gather_ps::<4>(first, at));
+        *fx = lanes_f(_mm256_i32gather_ps::<4>(first, at));
     }
     fx
 }
@@ -116,7 +108,7 @@ pub(super) unsafe fn load_fx<const D: usize>(wts: &[Weights<D>]) -> [Lanes; D] {
 #[inline]
 pub(super) unsafe fn load_lanes(a: &[f32]) -> Lanes {
     assert!(a.len() == WIDTH);
-    lanes_of(_mm256_loadu_ps(a.as_ptr()))
+    lanes_f(_mm256_loadu_ps(a.as_ptr()))
 }
 
 /// Writes each particle's [`ParticleMomentum`]: `[(q, m), (col₀, 0), (col₁, 0), (col₂, 0)]` in
