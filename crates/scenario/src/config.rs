@@ -624,6 +624,13 @@ pub struct FitnessConfig {
     /// the thesis presets stay as they were.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub check_final_step: bool,
+    /// The time from which the height rule is judged, s. Default 0: from the start, as the
+    /// thesis. The walker starts in the air and falls about 1.2 mm onto the floor first, so a
+    /// limit below the start height (a negative `max_rise_mm`, a margin against a higher-fidelity
+    /// check) needs the rule to wait until the body has landed: 0.05 s does for the walker.
+    /// Written into resolved files only when set, so that older files read as they were.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub height_from_s: f64,
     /// Penalty P in mm·s; a run stopped at time t scores P/t (sooner is worse). Default −3.
     #[serde(default = "d_penalty")]
     pub penalty_mm_s: f64,
@@ -1088,6 +1095,16 @@ impl FitnessConfig {
             return bad(
                 "fitness.measure_from_s",
                 fit.measure_from_s.to_string(),
+                &format!("a time >= 0 s and below duration_s ({} s)", c.duration_s),
+            );
+        }
+        if !(fit.height_from_s.is_finite()
+            && fit.height_from_s >= 0.0
+            && fit.height_from_s < c.duration_s)
+        {
+            return bad(
+                "fitness.height_from_s",
+                fit.height_from_s.to_string(),
                 &format!("a time >= 0 s and below duration_s ({} s)", c.duration_s),
             );
         }

@@ -182,6 +182,8 @@ pub(crate) struct GaitMonitor {
     gait: GaitConfig,
     backward_limit_mm: f64,
     height_rule: HeightRule,
+    /// The height rule is judged from this time on (`fitness.height_from_s`).
+    height_from_s: f64,
     /// Lowest-particle height that counts as touching the floor, mm.
     contact_z_mm: f64,
     cycle_s: Option<f64>,
@@ -199,6 +201,7 @@ impl GaitMonitor {
         Self {
             backward_limit_mm: c.fitness.backward_limit_mm,
             height_rule: c.fitness.height_rule.clone(),
+            height_from_s: c.fitness.height_from_s,
             contact_z_mm: c.floor_z_mm() + gait.contact_gap_mm,
             cycle_s,
             cycle: 0,
@@ -236,7 +239,11 @@ impl GaitMonitor {
             });
         }
         let backward_excess = -self.backward_limit_mm - displacement;
-        let limits = watched(&self.height_rule, initial, fit_seg);
+        let limits = if t_s >= self.height_from_s {
+            watched(&self.height_rule, initial, fit_seg)
+        } else {
+            Vec::new()
+        };
         match self.gait.rules {
             RuleMode::Stop => {
                 if displacement < -self.backward_limit_mm {

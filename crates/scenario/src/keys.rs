@@ -58,6 +58,7 @@ impl ScenarioConfig {
                     "backward_limit_mm" => Some(&mut f.backward_limit_mm),
                     "penalty_mm_s" => Some(&mut f.penalty_mm_s),
                     "measure_from_s" => Some(&mut f.measure_from_s),
+                    "height_from_s" => Some(&mut f.height_from_s),
                     "average_over_s" => Some(&mut f.average_over_s),
                     "gait.height_penalty_per_mm" => Some(&mut f.gait.height_penalty_per_mm),
                     "gait.backward_penalty_per_mm" => Some(&mut f.gait.backward_penalty_per_mm),

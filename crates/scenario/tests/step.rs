@@ -139,6 +139,51 @@ fn the_final_step_is_checked_on_request() {
     assert!(checked.fitness_mm < 0.0);
 }
 
+/// `fitness.height_from_s`: the height rule waits until then. The walker starts in the air and
+/// falls, so a limit below its start height (here 18.4 µm below, the margin of
+/// results/study-margin.toml) stops it at the first check without the key; judged from 5 ms on,
+/// when it has fallen about 0.12 mm, it completes, and a limit it cannot meet by then (0.5 mm
+/// below) still stops it, at the first check from 5 ms on. A time past the run is refused by name.
+#[test]
+fn the_height_rule_can_wait_for_the_landing() {
+    let run = |rise: &str, extra: &[&str]| {
+        let rule =
+            format!("fitness.height_rule={{ rule = \"central-relative\", max_rise_mm = {rise} }}");
+        let mut sets = vec!["dim=2", "duration_s=0.01", rule.as_str()];
+        sets.extend_from_slice(extra);
+        scenario(&sets)
+            .simulate(&human_design(), RunLimits::default(), &mut NoObserver)
+            .unwrap()
+    };
+    let from = ["fitness.height_from_s=0.005"];
+    let at_once = run("-0.0184", &[]);
+    match at_once.termination {
+        Termination::HeightExceeded { t_s, .. } => assert!(t_s < 0.002, "{t_s}"),
+        ref t => panic!("{t:?}"),
+    }
+    let landed = run("-0.0184", &from);
+    assert!(
+        matches!(landed.termination, Termination::Completed),
+        "{:?}",
+        landed.termination
+    );
+    let deep = run("-0.5", &from);
+    match deep.termination {
+        Termination::HeightExceeded { t_s, .. } => assert!((0.005..0.0065).contains(&t_s), "{t_s}"),
+        ref t => panic!("{t:?}"),
+    }
+    let err = Scenario::load(
+        None,
+        None,
+        &[
+            "duration_s=0.01".into(),
+            "fitness.height_from_s=0.01".into(),
+        ],
+    )
+    .expect_err("a time past the run is refused");
+    assert!(err.to_string().contains("fitness.height_from_s"), "{err}");
+}
+
 /// Regression test of what the shape gradient does to the walker's step dependence on the
 /// friction floor: a quarter of the thesis's step moves the first stride by 4.6% with the affine
 /// update (1.1749 → 1.1227 mm) and by 0.3% with the shape gradient (1.0692 → 1.0662 mm), measured;
