@@ -3,6 +3,11 @@
 was checked in 3D (`magevo verify --dim 3`, the verify/ folders).
 
 Usage: scripts/rise-2d-3d.py [--markdown]
+       scripts/rise-2d-3d.py --pair 2D_TRAJECTORY 3D_TRAJECTORY
+
+With --pair, two trajectories of one design (any trajectory.csv that magevo writes): each one's
+rise and its time, then the central segment's height above its start every 10 ms from landing,
+side by side.
 
 Reads only committed files: a run's gait/best_trajectory.csv (its best design in 2D, in the run's
 own scenario) and verify/rank1_trajectory.csv (the same design in 3D), and verify/verify.csv for the
@@ -63,5 +68,28 @@ def main():
     print("2D rise of the completing designs, sorted:", sorted(round(r["rise2"], 1) for r in ok))
 
 
+def pair(t2, t3):
+    """The rise of one design in two trajectories, and the central segment's height side by side."""
+    rows = {}
+    for label, path in (("2D", t2), ("3D", t3)):
+        header, data = read_trajectory(path)
+        r, at = central_rise(header, data)
+        print(f"{label}: rise {r:.1f} µm at {at:.4f} s, run ends at {data[-1][0]:.4f} s ({path})")
+        zc = header.index("seg4_z_mm")
+        for k in range(5, 21):
+            t = k / 100
+            near = min(data, key=lambda row: abs(row[0] - t))
+            if abs(near[0] - t) < 1e-3:
+                rows.setdefault(k, {})[label] = 1e3 * (near[zc] - data[0][zc])
+    print("| t (s) | 2D, central segment above its start (µm) | 3D (µm) |")
+    print("|---|---|---|")
+    fmt = lambda v: "" if v is None else f"{v:.1f}"
+    for k in sorted(rows):
+        print(f"| {k / 100:.2f} | {fmt(rows[k].get('2D'))} | {fmt(rows[k].get('3D'))} |")
+
+
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) == 4 and sys.argv[1] == "--pair":
+        pair(sys.argv[2], sys.argv[3])
+    else:
+        main()
