@@ -85,6 +85,7 @@ fn the_keys_page_lists_every_key_and_only_keys() {
                 "scenario.physics.plane=\"stress\"",
                 "scenario.limits.max_particles=6000000",
                 "scenario.fitness.segment=3",
+                "scenario.fitness.height_from_s=0.05",
                 "scenario.fitness.gait.cycle_s=0.1",
                 "scenario.robot.segment_materials=[\"elastomer\", \"elastomer\", \"elastomer\", \
                  \"elastomer\", \"elastomer\", \"elastomer\", \"elastomer\", \"elastomer\", \
