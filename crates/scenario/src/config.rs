@@ -1088,25 +1088,17 @@ impl FitnessConfig {
                 &format!("1 to {MAX_SAMPLINGS}"),
             );
         }
-        if !(fit.measure_from_s.is_finite()
-            && fit.measure_from_s >= 0.0
-            && fit.measure_from_s < c.duration_s)
-        {
-            return bad(
-                "fitness.measure_from_s",
-                fit.measure_from_s.to_string(),
-                &format!("a time >= 0 s and below duration_s ({} s)", c.duration_s),
-            );
-        }
-        if !(fit.height_from_s.is_finite()
-            && fit.height_from_s >= 0.0
-            && fit.height_from_s < c.duration_s)
-        {
-            return bad(
-                "fitness.height_from_s",
-                fit.height_from_s.to_string(),
-                &format!("a time >= 0 s and below duration_s ({} s)", c.duration_s),
-            );
+        for (key, t) in [
+            ("fitness.measure_from_s", fit.measure_from_s),
+            ("fitness.height_from_s", fit.height_from_s),
+        ] {
+            if !(t.is_finite() && t >= 0.0 && t < c.duration_s) {
+                return bad(
+                    key,
+                    t.to_string(),
+                    &format!("a time >= 0 s and below duration_s ({} s)", c.duration_s),
+                );
+            }
         }
         if !(fit.average_over_s.is_finite()
             && fit.average_over_s >= 0.0

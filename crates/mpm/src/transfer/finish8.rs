@@ -43,6 +43,37 @@ impl Consts {
 /// one in each half of a register.
 type PairSums = [__m256; 4];
 
+/// The stencil blocks of two particles, read a node of each into one register (particle `a`'s in
+/// the low half).
+struct NodePair {
+    a: *const f32,
+    b: *const f32,
+    /// Nodes in each block that `load` may read.
+    span: usize,
+}
+
+impl NodePair {
+    /// Checks that both blocks hold a whole 3D stencil with strides `s0` and `s1`.
+    fn new<const D: usize>(block_a: &[Node], block_b: &[Node], s0: usize, s1: usize) -> Self {
+        let span = 2 * s0 + 2 * s1 + 3;
+        assert!(D == 3 && block_a.len() >= span && block_b.len() >= span);
+        let (a, b) = (block_a.as_ptr().cast(), block_b.as_ptr().cast());
+        Self { a, b, span }
+    }
+
+    /// Node `at` of each block (at < span: every stencil node, row + k ≤ 2·s0 + 2·s1 + 2).
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn load(&self, at: usize) -> __m256 {
+        debug_assert!(at < self.span);
+        // SAFETY: at < span ≤ both blocks' lengths (asserted in `new`); a Node is four f32.
+        _mm256_insertf128_ps::<1>(
+            _mm256_castps128_ps256(_mm_loadu_ps(self.a.add(4 * at))),
+            _mm_loadu_ps(self.b.add(4 * at)),
+        )
+    }
+}
+
 /// [`stencil_sums`] (3D, without FLIP) for two particles at once, particle `a` in the low half of
 /// every register and `b` in the high half: each half does its particle's operations in the same
 /// order, so the sums are the same bits, and a node of each costs one load, one insert, one
@@ -55,14 +86,9 @@ unsafe fn stencil_sums_pair<const D: usize>(
     s0: usize,
     s1: usize,
 ) -> PairSums {
-    let span = 2 * s0 + 2 * s1 + 3;
-    assert!(D == 3 && block_a.len() >= span && block_b.len() >= span);
+    let nodes = NodePair::new::<D>(block_a, block_b, s0, s1);
     let half = |w: &Weights<D>| _mm_setr_ps(w.w[2][0], w.w[2][1], w.w[2][2], 0.0);
     let wk4 = _mm256_set_m128(half(wb), half(wa));
-    let (pa, pb) = (
-        block_a.as_ptr() as *const f32,
-        block_b.as_ptr() as *const f32,
-    );
     let zero = _mm256_setzero_ps();
     let offset = |a: __m256, b: __m256, o: usize| match o {
         0 => a,
@@ -83,12 +109,7 @@ unsafe fn stencil_sums_pair<const D: usize>(
             }
             let mut sij = zero;
             for k in 0..3 {
-                let at = 4 * (row + k);
-                // SAFETY: row + k ≤ 2·s0 + 2·s1 + 2 < span ≤ both blocks' lengths (asserted).
-                let node = _mm256_insertf128_ps::<1>(
-                    _mm256_castps128_ps256(_mm_loadu_ps(pa.add(at))),
-                    _mm_loadu_ps(pb.add(at)),
-                );
+                let node = nodes.load(row + k);
                 let w = match k {
                     0 => _mm256_permute_ps::<0x00>(wrow),
                     1 => _mm256_permute_ps::<0x55>(wrow),
@@ -198,16 +219,11 @@ unsafe fn shape_gradient_pair<const D: usize>(
     s0: usize,
     s1: usize,
 ) -> [__m256; 3] {
-    let span = 2 * s0 + 2 * s1 + 3;
-    assert!(D == 3 && block_a.len() >= span && block_b.len() >= span);
+    let nodes = NodePair::new::<D>(block_a, block_b, s0, s1);
     let (da, db) = (shape_derivatives(wa, dx), shape_derivatives(wb, dx));
     let pair = |a: f32, b: f32| _mm256_set_m128(_mm_set1_ps(b), _mm_set1_ps(a));
     let wk: [__m256; 3] = std::array::from_fn(|k| pair(wa.w[2][k], wb.w[2][k]));
     let dwk: [__m256; 3] = std::array::from_fn(|k| pair(da[2][k], db[2][k]));
-    let (pa, pb) = (
-        block_a.as_ptr() as *const f32,
-        block_b.as_ptr() as *const f32,
-    );
     let zero = _mm256_setzero_ps();
     let mut g = [zero; 3];
     for i in 0..3 {
@@ -216,12 +232,7 @@ unsafe fn shape_gradient_pair<const D: usize>(
             let row = i * s0 + j * s1;
             let (mut a, mut b) = (zero, zero);
             for k in 0..3 {
-                let at = 4 * (row + k);
-                // SAFETY: row + k ≤ 2·s0 + 2·s1 + 2 < span ≤ both blocks' lengths (asserted).
-                let node = _mm256_insertf128_ps::<1>(
-                    _mm256_castps128_ps256(_mm_loadu_ps(pa.add(at))),
-                    _mm_loadu_ps(pb.add(at)),
-                );
+                let node = nodes.load(row + k);
                 a = _mm256_add_ps(a, _mm256_mul_ps(node, wk[k]));
                 b = _mm256_add_ps(b, _mm256_mul_ps(node, dwk[k]));
             }
