@@ -68,19 +68,29 @@ def main():
     print("2D rise of the completing designs, sorted:", sorted(round(r["rise2"], 1) for r in ok))
 
 
-def pair(t2, t3):
-    """The rise of one design in two trajectories, and the central segment's height side by side."""
-    rows = {}
+def pair_table(t2, t3):
+    """One design's rise in two trajectories, each as (label, rise um, its time s, end time s),
+    and the central segment's height above its start (um) every 10 ms from landing to 0.2 s, as
+    {step in units of 10 ms: {label: height}}, a model missing where its run had stopped."""
+    summaries, rows = [], {}
     for label, path in (("2D", t2), ("3D", t3)):
         header, data = read_trajectory(path)
         r, at = central_rise(header, data)
-        print(f"{label}: rise {r:.1f} µm at {at:.4f} s, run ends at {data[-1][0]:.4f} s ({path})")
+        summaries.append((label, r, at, data[-1][0]))
         zc = header.index("seg4_z_mm")
         for k in range(5, 21):
             t = k / 100
             near = min(data, key=lambda row: abs(row[0] - t))
             if abs(near[0] - t) < 1e-3:
                 rows.setdefault(k, {})[label] = 1e3 * (near[zc] - data[0][zc])
+    return summaries, rows
+
+
+def pair(t2, t3):
+    """Prints pair_table: the two rises, then the heights side by side."""
+    summaries, rows = pair_table(t2, t3)
+    for (label, r, at, end), path in zip(summaries, (t2, t3)):
+        print(f"{label}: rise {r:.1f} µm at {at:.4f} s, run ends at {end:.4f} s ({path})")
     print("| t (s) | 2D, central segment above its start (µm) | 3D (µm) |")
     print("|---|---|---|")
     fmt = lambda v: "" if v is None else f"{v:.1f}"
