@@ -1,0 +1,131 @@
+#!/usr/bin/env python3
+"""Does a 2D check under small fabrication errors predict which 2D winners fail in 3D?
+
+For every run in results/ whose best design was simulated in 3D (`magevo verify --dim 3`, the
+verify/ folder, or `magevo simulate --run RUN --dim 3 --out RUN/3d-best`), the best design is
+simulated again in 2D, in the scenario of that 3D check, K times with every segment's
+magnetization turned by its own uniform angle in ±ANGLE degrees (`fitness.robust`, drawn from the
+design's bits, so each run gives the same draws every time: docs/robustness.md). The screen
+passes when all K copies complete; it predicts that the design holds in 3D. The table OUT/points.csv
+has one row per run (the 3D outcome, the screen's outcome, its copies' fitnesses); OUT/summary.txt
+counts the four cases and names the runs the screen gets wrong. A run that repeats another
+evaluation for evaluation (the same best design, the same 3D check) is counted once, under the
+first of them.
+
+The scenario of the 3D check: for verify/, the run's own with verify.json's overrides (less the
+dimension); for 3d-best/, the run's own with the height rule's `max_rise_mm` and
+`height_from_s` of 3d-best/scenario.resolved.toml (the only keys those checks set). Each screen
+goes to RUN/screen-2d-angle<ANGLE>/ and is skipped when its summary.json exists.
+
+  python3 scripts/screen-2d-3d.py [--out results/screen-2d-3d] [--angle 2] [--copies 8]
+      [--jobs 2] [--magevo target/release/magevo]
+"""
+
+import argparse
+import csv
+import glob
+import json
+import os
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
+
+from walker_study import simulate_once
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def checked_runs():
+    """(run directory, 3D outcome, 3D distance mm, the check's scenario overrides) for every run
+    whose best was simulated in 3D."""
+    out = []
+    for run in sorted(glob.glob(os.path.join(ROOT, "results", "*", "seed*"))):
+        verify = os.path.join(run, "verify", "verify.json")
+        best3d = os.path.join(run, "3d-best", "summary.json")
+        if os.path.exists(verify):
+            with open(verify) as f:
+                v = json.load(f)
+            if v.get("dim") != 3:
+                continue
+            top = [d for d in v["designs"] if d["rank"] == 1][0]
+            sets = [s for s in v["overrides"] if not s.startswith("dim=")]
+            out.append((run, top["verify_reason"], top["verify_distance_mm"], sets))
+        elif os.path.exists(best3d):
+            with open(best3d) as f:
+                s = json.load(f)
+            with open(os.path.join(run, "3d-best", "scenario.resolved.toml"), "rb") as f:
+                fitness = tomllib.load(f)["fitness"]
+            sets = [f"fitness.height_rule.max_rise_mm={fitness['height_rule']['max_rise_mm']}",
+                    f"fitness.height_from_s={fitness.get('height_from_s', 0.0)}"]
+            out.append((run, s["termination_reason"], s["distance_mm"], sets))
+    return out
+
+
+def screen(a, run, sets):
+    folder = os.path.join(run, f"screen-2d-angle{a.angle:g}")
+    args = [a.magevo, "simulate", "-q", "--threads", "1", "--run", run, "--dim", "2",
+            "--set", f"fitness.robust.perturbations={a.copies}",
+            "--set", f"fitness.robust.angle_deg={a.angle}"]
+    for s in sets:
+        args += ["--set", s]
+    return simulate_once(args, folder)["robust"]
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--out", default=os.path.join(ROOT, "results", "screen-2d-3d"))
+    p.add_argument("--angle", type=float, default=2.0)
+    p.add_argument("--copies", type=int, default=8)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--magevo", default=os.path.join(ROOT, "target", "release", "magevo"))
+    a = p.parse_args()
+    # Runs that repeat another evaluation for evaluation (docs: results/README.md) have the same
+    # best design and 3D check: each design is screened and counted once, under its first run.
+    runs, seen = [], set()
+    for r in checked_runs():
+        with open(os.path.join(r[0], "best.toml"), "rb") as f:
+            key = (repr(tomllib.load(f)["vector"]), repr(r[3]))
+        if key not in seen:
+            seen.add(key)
+            runs.append(r)
+    with ThreadPoolExecutor(a.jobs) as pool:
+        robust = list(pool.map(lambda r: screen(a, r[0], r[3]), runs))
+    os.makedirs(a.out, exist_ok=True)
+    rows = []
+    for (run, reason3, dist3, _), r in zip(runs, robust):
+        copies = r["perturbation_fitness_mm"]
+        rows.append(dict(run=os.path.relpath(run, os.path.join(ROOT, "results")),
+                         outcome_3d=reason3, distance_3d_mm=dist3,
+                         screen="pass" if r["worst_reason"] == "completed" else "fail",
+                         screen_worst_reason=r["worst_reason"],
+                         # A completed copy walks at most the backward limit (0.3 mm) backward; a
+                         # stopped one scores the penalty, -3 mm·s over its time: below -15 mm.
+                         copies_failed=sum(1 for c in copies if c < -1.0),
+                         screen_mean_mm=r["fitness_mm"],
+                         copies_mm=" ".join(f"{c:.4f}" for c in copies)))
+    with open(os.path.join(a.out, f"points-angle{a.angle:g}.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    holds = lambda r: r["outcome_3d"] == "completed"
+    cases = {(s, h): [r for r in rows if r["screen"] == s and holds(r) == h]
+             for s in ("pass", "fail") for h in (True, False)}
+    passed = cases[("pass", True)] + cases[("pass", False)]
+    lines = [
+        f"{len(rows)} distinct best designs simulated in 3D; screen: {a.copies} copies in 2D, "
+        f"each segment's magnetization turned by up to ±{a.angle:g}°, pass = all complete",
+        f"screen passes, holds in 3D:  {len(cases[('pass', True)])}",
+        f"screen passes, fails in 3D:  {len(cases[('pass', False)])}  "
+        + " ".join(r["run"] for r in cases[("pass", False)]),
+        f"screen fails, holds in 3D:   {len(cases[('fail', True)])}  "
+        + " ".join(r["run"] for r in cases[("fail", True)]),
+        f"screen fails, fails in 3D:   {len(cases[('fail', False)])}",
+        f"of the designs that pass the screen, {len(cases[('pass', False)])} of {len(passed)} fail in 3D"
+        + (f" ({100 * len(cases[('pass', False)]) / len(passed):.1f}%)" if passed else ""),
+    ]
+    with open(os.path.join(a.out, f"summary-angle{a.angle:g}.txt"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
