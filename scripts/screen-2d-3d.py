@@ -8,7 +8,9 @@ magnetization turned by its own uniform angle in ±ANGLE degrees (`fitness.robus
 design's bits, so each run gives the same draws every time: docs/robustness.md). The screen
 passes when all K copies complete; it predicts that the design holds in 3D. The table OUT/points.csv
 has one row per run (the 3D outcome, the screen's outcome, its copies' fitnesses); OUT/summary.txt
-counts the four cases and names the runs the screen gets wrong. A run that repeats another
+counts the four cases and names the runs the screen gets wrong, then the share that fails in 3D
+of all designs, of those that pass, of those whose centre stays MARGIN inside the height rule's
+6.6 µm in 2D, and of those that do both. A run that repeats another
 evaluation for evaluation (the same best design, the same 3D check) is counted once, under the
 first of them.
 
@@ -18,7 +20,7 @@ dimension); for 3d-best/, the run's own with the height rule's `max_rise_mm` and
 goes to RUN/screen-2d-angle<ANGLE>/ and is skipped when its summary.json exists.
 
   python3 scripts/screen-2d-3d.py [--out results/screen-2d-3d] [--angle 2] [--copies 8]
-      [--jobs 2] [--magevo target/release/magevo]
+      [--margin-um 25] [--jobs 2] [--magevo target/release/magevo]
 """
 
 import argparse
@@ -29,7 +31,7 @@ import os
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
 
-from walker_study import simulate_once
+from walker_study import central_rise, read_trajectory, simulate_once
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -75,6 +77,8 @@ def main():
     p.add_argument("--out", default=os.path.join(ROOT, "results", "screen-2d-3d"))
     p.add_argument("--angle", type=float, default=2.0)
     p.add_argument("--copies", type=int, default=8)
+    p.add_argument("--margin-um", type=float, default=25.0,
+                   help="the margin of the summary's last rows: the 2D rise at most 6.6 µm less this")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--magevo", default=os.path.join(ROOT, "target", "release", "magevo"))
     a = p.parse_args()
@@ -93,8 +97,9 @@ def main():
     rows = []
     for (run, reason3, dist3, _), r in zip(runs, robust):
         copies = r["perturbation_fitness_mm"]
+        rise2, _ = central_rise(*read_trajectory(os.path.join(run, "gait", "best_trajectory.csv")))
         rows.append(dict(run=os.path.relpath(run, os.path.join(ROOT, "results")),
-                         outcome_3d=reason3, distance_3d_mm=dist3,
+                         outcome_3d=reason3, distance_3d_mm=dist3, rise_2d_um=rise2,
                          screen="pass" if r["worst_reason"] == "completed" else "fail",
                          screen_worst_reason=r["worst_reason"],
                          # A completed copy walks at most the backward limit (0.3 mm) backward; a
@@ -110,6 +115,14 @@ def main():
     cases = {(s, h): [r for r in rows if r["screen"] == s and holds(r) == h]
              for s in ("pass", "fail") for h in (True, False)}
     passed = cases[("pass", True)] + cases[("pass", False)]
+    limit = 6.6 - a.margin_um
+    inside = lambda r: r["rise_2d_um"] <= limit
+
+    def share(label, sel):
+        bad = [r["run"] for r in sel if not holds(r)]
+        return (f"{label}: {len(bad)} of {len(sel)} fail in 3D"
+                + (f" ({100 * len(bad) / len(sel):.1f}%)" if sel else "") + "  " + " ".join(bad))
+
     lines = [
         f"{len(rows)} distinct best designs simulated in 3D; screen: {a.copies} copies in 2D, "
         f"each segment's magnetization turned by up to ±{a.angle:g}°, pass = all complete",
@@ -119,8 +132,11 @@ def main():
         f"screen fails, holds in 3D:   {len(cases[('fail', True)])}  "
         + " ".join(r["run"] for r in cases[("fail", True)]),
         f"screen fails, fails in 3D:   {len(cases[('fail', False)])}",
-        f"of the designs that pass the screen, {len(cases[('pass', False)])} of {len(passed)} fail in 3D"
-        + (f" ({100 * len(cases[('pass', False)]) / len(passed):.1f}%)" if passed else ""),
+        share("all designs", rows).split("  ")[0],
+        share("the designs that pass the screen", passed).split("  ")[0],
+        share(f"the 2D rise (gait/best_trajectory.csv) at most {limit:g} µm (a {a.margin_um:g} µm margin)",
+              [r for r in rows if inside(r)]),
+        share("both", [r for r in passed if inside(r)]),
     ]
     with open(os.path.join(a.out, f"summary-angle{a.angle:g}.txt"), "w") as f:
         f.write("\n".join(lines) + "\n")
