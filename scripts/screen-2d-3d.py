@@ -19,7 +19,7 @@ dimension); for 3d-best/, the run's own with the height rule's `max_rise_mm` and
 `height_from_s` of 3d-best/scenario.resolved.toml (the only keys those checks set). Each screen
 goes to RUN/screen-2d-angle<ANGLE>/ and is skipped when its summary.json exists.
 
-  python3 scripts/screen-2d-3d.py [--out results/screen-2d-3d] [--angle 2] [--copies 8]
+  python3 scripts/screen-2d-3d.py [--results results] [--out RESULTS/screen-2d-3d] [--angle 2] [--copies 8]
       [--margin-um 25] [--jobs 2] [--magevo target/release/magevo]
 """
 
@@ -36,11 +36,11 @@ from walker_study import central_rise, read_trajectory, simulate_once
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def checked_runs():
+def checked_runs(results):
     """(run directory, 3D outcome, 3D distance mm, the check's scenario overrides) for every run
-    whose best was simulated in 3D."""
+    under `results` whose best was simulated in 3D."""
     out = []
-    for run in sorted(glob.glob(os.path.join(ROOT, "results", "*", "seed*"))):
+    for run in sorted(glob.glob(os.path.join(results, "*", "seed*"))):
         verify = os.path.join(run, "verify", "verify.json")
         best3d = os.path.join(run, "3d-best", "summary.json")
         if os.path.exists(verify):
@@ -74,7 +74,8 @@ def screen(a, run, sets):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--out", default=os.path.join(ROOT, "results", "screen-2d-3d"))
+    p.add_argument("--results", default=os.path.join(ROOT, "results"))
+    p.add_argument("--out", default=None, help="default: RESULTS/screen-2d-3d")
     p.add_argument("--angle", type=float, default=2.0)
     p.add_argument("--copies", type=int, default=8)
     p.add_argument("--margin-um", type=float, default=25.0,
@@ -82,10 +83,11 @@ def main():
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--magevo", default=os.path.join(ROOT, "target", "release", "magevo"))
     a = p.parse_args()
+    a.out = a.out or os.path.join(a.results, "screen-2d-3d")
     # Runs that repeat another evaluation for evaluation (docs: results/README.md) have the same
     # best design and 3D check: each design is screened and counted once, under its first run.
     runs, seen = [], set()
-    for r in checked_runs():
+    for r in checked_runs(a.results):
         with open(os.path.join(r[0], "best.toml"), "rb") as f:
             key = (repr(tomllib.load(f)["vector"]), repr(r[3]))
         if key not in seen:
@@ -98,7 +100,7 @@ def main():
     for (run, reason3, dist3, _), r in zip(runs, robust):
         copies = r["perturbation_fitness_mm"]
         rise2, _ = central_rise(*read_trajectory(os.path.join(run, "gait", "best_trajectory.csv")))
-        rows.append(dict(run=os.path.relpath(run, os.path.join(ROOT, "results")),
+        rows.append(dict(run=os.path.relpath(run, a.results),
                          outcome_3d=reason3, distance_3d_mm=dist3, rise_2d_um=rise2,
                          screen="pass" if r["worst_reason"] == "completed" else "fail",
                          screen_worst_reason=r["worst_reason"],

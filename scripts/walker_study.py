@@ -2,7 +2,7 @@
 trajectory, the central segment's rise, and the Spearman rank correlation.
 
 Imported by scripts/convergence.py, scripts/random-2d-3d.py, scripts/mo-front-3d.py,
-scripts/rise-2d-3d.py, scripts/flip-study.py and scripts/flip-snap.py (each run as `python3 scripts/NAME.py`, so this folder is on the path).
+scripts/rise-2d-3d.py, scripts/screen-2d-3d.py, scripts/flip-study.py and scripts/flip-snap.py (each run as `python3 scripts/NAME.py`, so this folder is on the path).
 """
 
 import csv
