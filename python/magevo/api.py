@@ -450,6 +450,7 @@ def verify(
     *,
     dim: int = 3,
     top: int = 1,
+    rank: str = "search",
     duration: Optional[float] = None,
     sets: Optional[Iterable[str]] = None,
     executor: str = "local",
@@ -461,7 +462,8 @@ def verify(
     """Re-simulates the `top` best distinct designs of each run directory (and the human design)
     at another fidelity, exactly as `magevo verify` does: by default in 3D, all simulations in one
     batch, `verify/verify.csv` and `verify.json` and the trajectories written into each run
-    directory. Overrides: `duration=`, `sets=[...]` and keywords (`field__frequency_hz=20`).
+    directory. `rank="confirmed"` checks a multi-fidelity run's confirmed designs instead of its
+    search's best. Overrides: `duration=`, `sets=[...]` and keywords (`field__frequency_hz=20`).
     `executor="ray"` runs each simulation as a Ray task (`address`, `max_retries` as for
     `optimize`); "local" on `workers` threads (0: one per core). Returns the table the CLI
     prints."""
@@ -471,13 +473,13 @@ def verify(
     all_sets = _sets(sets, overrides)
     dur = None if duration is None else float(duration)
     if executor == "local":
-        return _core.verify(dirs, int(dim), int(top), dur, all_sets, int(workers), None, 1)
+        return _core.verify(dirs, int(dim), int(top), dur, all_sets, int(workers), None, 1, str(rank))
     if executor == "ray":
         from .ray_executor import RayDispatcher, connect
 
         connect(address)
         d = RayDispatcher(max_retries=max_retries)
-        return _core.verify(dirs, int(dim), int(top), dur, all_sets, 0, d, d.workers())
+        return _core.verify(dirs, int(dim), int(top), dur, all_sets, 0, d, d.workers(), str(rank))
     raise MagevoError(f"unknown executor {executor!r}: \"local\" or \"ray\"")
 
 

@@ -47,6 +47,8 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run directories (the seeds of a study)")
     v.add_argument("--dim", type=int, default=3, help="dimension of the check (default 3)")
     v.add_argument("--top", type=int, default=1, help="best distinct designs per run (default 1)")
+    v.add_argument("--rank", choices=["search", "confirmed"], default="search",
+                   help="rank the search's evaluations, or a multi-fidelity run's confirmed designs")
     v.add_argument("--duration", type=float, help="simulated time, s (default: the run's)")
     v.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override any scenario key by its dotted path")
@@ -163,7 +165,7 @@ def optimize(a) -> int:
 def verify(a) -> int:
     try:
         table = api.verify(
-            a.run_dirs, dim=a.dim, top=a.top, duration=a.duration, sets=a.sets,
+            a.run_dirs, dim=a.dim, top=a.top, rank=a.rank, duration=a.duration, sets=a.sets,
             executor=a.executor, address=a.address, workers=a.workers, max_retries=a.max_retries,
         )
     except KeyboardInterrupt:

@@ -89,6 +89,10 @@ struct VerifyArgs {
     /// Number of best distinct designs to check.
     #[arg(long, default_value_t = 3)]
     top: usize,
+    /// Which designs are ranked: `search` (the search's evaluations) or `confirmed` (a
+    /// multi-fidelity run's confirmed designs, by their high-fidelity fitness).
+    #[arg(long, default_value = "search")]
+    rank: magevo_run::verify::Rank,
     /// Simulated time, s (default: the run's).
     #[arg(long)]
     duration: Option<f64>,
@@ -555,6 +559,7 @@ fn verify(a: VerifyArgs) -> Result<()> {
         run_dirs: a.run_dirs.clone(),
         dim: a.dim,
         top: a.top,
+        rank: a.rank,
         duration_s: a.duration,
         sets: a.sets.clone(),
         out: a.out.clone(),
@@ -586,7 +591,7 @@ fn verify(a: VerifyArgs) -> Result<()> {
         let r = magevo_run::verify::verify_runs(
             &dirs,
             &sets,
-            request.top,
+            (request.top, request.rank),
             request.out.as_deref(),
             &executor,
             &progress,

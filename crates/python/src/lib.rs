@@ -995,9 +995,10 @@ fn report(
 /// another fidelity, exactly as `magevo verify` does: the scenario with `dim`, the duration if
 /// given and `sets` applied, one parallel batch, `verify/` written into each run directory. With
 /// `dispatch`, the batch goes to that Python callable (see [`PyExecutor`]); without, to `workers`
-/// local threads (0: one per core). Returns the table `magevo verify` prints.
+/// local threads (0: one per core); `rank` is `"search"` or `"confirmed"`, as `--rank`. Returns
+/// the table `magevo verify` prints.
 #[pyfunction]
-#[pyo3(signature = (run_dirs, dim=3, top=1, duration_s=None, sets=Vec::new(), workers=0, dispatch=None, dispatch_workers=1))]
+#[pyo3(signature = (run_dirs, dim=3, top=1, duration_s=None, sets=Vec::new(), workers=0, dispatch=None, dispatch_workers=1, rank="search"))]
 #[allow(clippy::too_many_arguments)]
 fn verify(
     py: Python<'_>,
@@ -1009,11 +1010,13 @@ fn verify(
     workers: usize,
     dispatch: Option<Py<PyAny>>,
     dispatch_workers: usize,
+    rank: &str,
 ) -> PyResult<String> {
     let request = VerifyRequest {
         run_dirs,
         dim,
         top,
+        rank: rank.parse().map_err(msg_err)?,
         duration_s,
         sets,
         out: None,
@@ -1026,7 +1029,7 @@ fn verify(
     let executor = ex.get();
     let (d, s, p) = (&dirs, &sets, &progress);
     let result = interruptible(py, &progress.cancel, move || {
-        magevo_run::verify::verify_runs(d, s, top, None, executor, p)
+        magevo_run::verify::verify_runs(d, s, (top, request.rank), None, executor, p)
     })?;
     ex.raise_error()?;
     let all = result.map_err(|e| msg_err(cli_message(e)))?;

@@ -323,6 +323,9 @@ pub struct VerifyRequest {
     pub dim: usize,
     /// Best distinct designs per run.
     pub top: usize,
+    /// Which designs are ranked: the search's evaluations, or a multi-fidelity run's confirmed
+    /// designs.
+    pub rank: crate::verify::Rank,
     /// Simulated time, s (default: the run's).
     pub duration_s: Option<f64>,
     /// `--set KEY=VALUE` over the run's scenario, in order.

@@ -15,6 +15,41 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+/// Which of a run's designs a verification ranks.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Rank {
+    /// The search's own evaluations, by the fitness the search gave them (the confirmations of a
+    /// multi-fidelity run left out, so that one fidelity is ranked).
+    #[default]
+    Search,
+    /// A multi-fidelity run's confirmed designs, by their high-fidelity fitness: what its
+    /// best.toml holds first. For a run whose high fidelity is a screen rather than the
+    /// check's fidelity (a 2D check under perturbations, say), this is the design to check.
+    Confirmed,
+}
+
+impl Rank {
+    /// Its name on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Rank::Search => "search",
+            Rank::Confirmed => "confirmed",
+        }
+    }
+}
+
+impl std::str::FromStr for Rank {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "search" => Ok(Rank::Search),
+            "confirmed" => Ok(Rank::Confirmed),
+            other => Err(format!("unknown rank {other:?}: search or confirmed")),
+        }
+    }
+}
+
 /// One verified design.
 #[derive(Debug, Clone, Serialize)]
 pub struct VerifiedDesign {
@@ -58,6 +93,8 @@ struct RunToVerify<'a> {
     /// Index into the distinct scenarios: the run's scenario with the verification's overrides.
     scenario: usize,
     chosen: Vec<magevo_format::EvaluationRecord>,
+    /// How `chosen` was ranked.
+    rank: Rank,
     designs: Vec<(usize, Design)>,
     human_search_mm: f64,
 }
@@ -75,8 +112,9 @@ pub struct VerifyProgress {
     pub take_over_lock: bool,
 }
 
-/// Re-simulates the `top` best distinct designs of `run_dir` (and the human design) with the
-/// scenario changed by `sets` (e.g. `dim=3`), writing `verify/` inside the run directory (or `out`).
+/// Re-simulates the `top` best distinct designs of `run_dir` by the search's ranking (and the
+/// human design) with the scenario changed by `sets` (e.g. `dim=3`), writing `verify/` inside the
+/// run directory (or `out`).
 pub fn verify(
     run_dir: &Path,
     sets: &[String],
@@ -85,7 +123,14 @@ pub fn verify(
     executor: &dyn Executor,
 ) -> Result<Vec<VerifiedDesign>, RunError> {
     let progress = VerifyProgress::default();
-    let mut all = verify_runs(&[run_dir], sets, top, out, executor, &progress)?;
+    let mut all = verify_runs(
+        &[run_dir],
+        sets,
+        (top, Rank::Search),
+        out,
+        executor,
+        &progress,
+    )?;
     Ok(all.pop().unwrap_or_default())
 }
 
@@ -95,7 +140,7 @@ pub fn verify(
 pub fn verify_runs(
     run_dirs: &[&Path],
     sets: &[String],
-    top: usize,
+    (top, rank): (usize, Rank),
     out: Option<&Path>,
     executor: &dyn Executor,
     progress: &VerifyProgress,
@@ -114,7 +159,7 @@ pub fn verify_runs(
     let mut scenarios = Scenarios::default();
     let runs: Vec<RunToVerify> = run_dirs
         .iter()
-        .map(|&run_dir| run_to_verify(run_dir, sets, top, &mut scenarios))
+        .map(|&run_dir| run_to_verify(run_dir, sets, (top, rank), &mut scenarios))
         .collect::<Result<_, _>>()?;
     let (jobs, human_job) = batch(&runs, &scenarios);
     let indices: Vec<Vec<f64>> = (0..jobs.len()).map(|i| vec![i as f64]).collect();
@@ -168,12 +213,12 @@ fn lock_runs(
     Ok(locks)
 }
 
-/// The `top` best distinct designs of a run (by fitness, failures left out), each with the
+/// The `top` best distinct designs of a run (by `rank`, failures left out), each with the
 /// index of its verification scenario in `scenarios`.
 fn run_to_verify<'a>(
     run_dir: &'a Path,
     sets: &[String],
-    top: usize,
+    (top, rank): (usize, Rank),
     scenarios: &mut Scenarios,
 ) -> Result<RunToVerify<'a>, RunError> {
     let exp = resolved_experiment(run_dir)?;
@@ -187,7 +232,19 @@ fn run_to_verify<'a>(
     let source = format!("{} (verify)", run_dir.display());
     let scenario = scenarios.index(base.with_overrides(sets, &source)?, timeout);
     let paths = RunPaths::new(run_dir);
-    let chosen = best_distinct(read_evaluations(&paths.evaluations)?.records, top);
+    let records = read_evaluations(&paths.evaluations)?.records;
+    let chosen = match rank {
+        Rank::Search => best_distinct(records, top),
+        Rank::Confirmed => best_confirmed(records, top),
+    };
+    if rank == Rank::Confirmed && chosen.is_empty() {
+        return Err(RunError::Other(format!(
+            "{}: no confirmed design to rank (--rank confirmed takes a multi-fidelity run's \
+             confirmations, and this run has none that succeeded); --rank search ranks its \
+             search",
+            run_dir.display()
+        )));
+    }
     let mut designs = Vec::with_capacity(chosen.len());
     for r in &chosen {
         let design = space.decode(&r.design).map_err(RunError::Other)?;
@@ -208,6 +265,7 @@ fn run_to_verify<'a>(
         run_dir,
         scenario,
         chosen,
+        rank,
         designs,
         human_search_mm: magevo_format::read_run_info(&paths.run_json)
             .ok()
@@ -235,6 +293,40 @@ fn best_distinct(
         }
         if !chosen.iter().any(|c| c.design == r.design) {
             chosen.push(r);
+        }
+    }
+    chosen
+}
+
+/// The search records of the `top` best distinct confirmed designs, best confirmed first: each
+/// confirmation that succeeded, by its high-fidelity fitness, stands for the search evaluation
+/// it confirmed (the same `generation` and `index`), so a row's search fitness stays the
+/// search's.
+fn best_confirmed(
+    records: Vec<magevo_format::EvaluationRecord>,
+    top: usize,
+) -> Vec<magevo_format::EvaluationRecord> {
+    let (high, low): (Vec<_>, Vec<_>) = records
+        .into_iter()
+        .partition(magevo_format::EvaluationRecord::is_high_fidelity);
+    let mut high: Vec<_> = high
+        .into_iter()
+        .filter(|r| r.fitness_mm.is_finite() && r.error.is_none())
+        .collect();
+    // A stable sort: of equal confirmed fitnesses the earlier confirmation first.
+    high.sort_by(|a, b| b.fitness_mm.total_cmp(&a.fitness_mm));
+    let mut chosen: Vec<magevo_format::EvaluationRecord> = Vec::new();
+    for h in high {
+        if chosen.len() >= top {
+            break;
+        }
+        let searched = low
+            .iter()
+            .find(|l| l.generation == h.generation && l.index == h.index);
+        if let Some(l) = searched {
+            if !chosen.iter().any(|c| c.design == l.design) {
+                chosen.push(l.clone());
+            }
         }
     }
     chosen
@@ -300,7 +392,7 @@ fn write_run(
         };
         rows.push(verified(0, 0, 0, run.human_search_mm, e, &human));
     }
-    write_verification(dir, run.run_dir, sets, (dim, threads), &rows)?;
+    write_verification(dir, run, sets, (dim, threads), &rows)?;
     Ok(rows)
 }
 
@@ -357,7 +449,7 @@ fn verified(
 /// Writes `verify.csv` and `verify.json` into `dir`, each atomically.
 fn write_verification(
     dir: &Path,
-    run_dir: &Path,
+    run: &RunToVerify,
     sets: &[String],
     (dim, threads): (usize, usize),
     rows: &[VerifiedDesign],
@@ -430,7 +522,8 @@ fn write_verification(
     let p = dir.join("verify.csv");
     atomic_write(&p, csv.as_bytes()).map_err(RunError::io(&p))?;
     let summary = serde_json::json!({
-        "run_dir": run_dir.display().to_string(),
+        "run_dir": run.run_dir.display().to_string(),
+        "rank": run.rank.name(),
         "overrides": sets,
         "dim": dim,
         "threads_per_simulation": threads,

@@ -1,7 +1,7 @@
 //! A cancelled verification returns an error and writes nothing into the run directory.
 
 use magevo_run::optimize::Quiet;
-use magevo_run::verify::{verify_runs, VerifyProgress};
+use magevo_run::verify::{verify_runs, Rank, VerifyProgress};
 use magevo_run::{optimize, Experiment, ExperimentOverrides, LocalExecutor, OptimizeOptions};
 use std::sync::atomic::Ordering;
 
@@ -25,7 +25,15 @@ fn a_cancelled_verification_writes_nothing() {
     let progress = VerifyProgress::default();
     progress.cancel.store(true, Ordering::SeqCst);
     let sets = vec!["dim=2".to_string()];
-    let e = verify_runs(&[run.as_path()], &sets, 1, None, &ex, &progress).unwrap_err();
+    let e = verify_runs(
+        &[run.as_path()],
+        &sets,
+        (1, Rank::Search),
+        None,
+        &ex,
+        &progress,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("cancelled"), "{e}");
     assert!(
         !run.join("verify").exists(),
@@ -33,6 +41,14 @@ fn a_cancelled_verification_writes_nothing() {
     );
     // Not cancelled, the same call writes the comparison.
     progress.cancel.store(false, Ordering::SeqCst);
-    verify_runs(&[run.as_path()], &sets, 1, None, &ex, &progress).unwrap();
+    verify_runs(
+        &[run.as_path()],
+        &sets,
+        (1, Rank::Search),
+        None,
+        &ex,
+        &progress,
+    )
+    .unwrap();
     assert!(run.join("verify").join("verify.json").exists());
 }

@@ -302,6 +302,7 @@ fn verify(
         run_dirs: todo.to_vec(),
         dim: v.dim,
         top: v.top,
+        rank: v.rank,
         duration_s: None,
         sets: v.sets.clone(),
         out: None,
@@ -317,7 +318,7 @@ fn verify(
     crate::verify::verify_runs(
         &request.dirs(),
         &request.overrides(),
-        request.top,
+        (request.top, request.rank),
         None,
         &executor,
         &progress,

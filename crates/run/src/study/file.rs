@@ -42,6 +42,8 @@ struct VerifyToml {
     #[serde(default = "one")]
     top: usize,
     #[serde(default)]
+    rank: crate::verify::Rank,
+    #[serde(default)]
     sets: Vec<String>,
 }
 
@@ -117,6 +119,8 @@ pub struct VerifySpec {
     pub dim: usize,
     /// Best distinct designs per run.
     pub top: usize,
+    /// Which designs are ranked (`rank = "confirmed"`: a multi-fidelity run's confirmed ones).
+    pub rank: crate::verify::Rank,
     /// Further scenario overrides.
     pub sets: Vec<String>,
 }
@@ -186,6 +190,7 @@ impl Study {
         let verify = file.verify.map(|v| VerifySpec {
             dim: v.dim,
             top: v.top,
+            rank: v.rank,
             sets: v.sets,
         });
         if let Some(v) = &verify {
@@ -455,6 +460,7 @@ label = "l"
 [verify]
 dim = 3
 top = 1
+rank = "search"
 sets = []
 [[simulate]]
 folder = "long-x"
