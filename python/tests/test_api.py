@@ -134,6 +134,11 @@ def test_verify_matches_cli_verify(cli, tmp_path):
     assert a == b
     with pytest.raises(magevo.MagevoError, match="nope"):
         magevo.verify(tmp_path / "nope")
+    # A run without confirmations has nothing to rank by them; a rank that is none is named.
+    with pytest.raises(magevo.MagevoError, match="no confirmed design"):
+        magevo.verify(tmp_path / "py", dim=2, top=1, duration=0.01, rank="confirmed")
+    with pytest.raises(magevo.MagevoError, match="unknown rank \"best\": search or confirmed"):
+        magevo.verify(tmp_path / "py", dim=2, top=1, duration=0.01, rank="best")
 
 
 def test_simulate_and_report_subcommands_match_the_cli(cli, tmp_path):
