@@ -25,15 +25,17 @@ fn a_cancelled_verification_writes_nothing() {
     let progress = VerifyProgress::default();
     progress.cancel.store(true, Ordering::SeqCst);
     let sets = vec!["dim=2".to_string()];
-    let e = verify_runs(
-        &[run.as_path()],
-        &sets,
-        (1, Rank::Search),
-        None,
-        &ex,
-        &progress,
-    )
-    .unwrap_err();
+    let check = || {
+        verify_runs(
+            &[run.as_path()],
+            &sets,
+            (1, Rank::Search),
+            None,
+            &ex,
+            &progress,
+        )
+    };
+    let e = check().unwrap_err();
     assert!(e.to_string().contains("cancelled"), "{e}");
     assert!(
         !run.join("verify").exists(),
@@ -41,14 +43,6 @@ fn a_cancelled_verification_writes_nothing() {
     );
     // Not cancelled, the same call writes the comparison.
     progress.cancel.store(false, Ordering::SeqCst);
-    verify_runs(
-        &[run.as_path()],
-        &sets,
-        (1, Rank::Search),
-        None,
-        &ex,
-        &progress,
-    )
-    .unwrap();
+    check().unwrap();
     assert!(run.join("verify").join("verify.json").exists());
 }
