@@ -42,11 +42,10 @@ impl Rank {
 impl std::str::FromStr for Rank {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "search" => Ok(Rank::Search),
-            "confirmed" => Ok(Rank::Confirmed),
-            other => Err(format!("unknown rank {other:?}: search or confirmed")),
-        }
+        [Rank::Search, Rank::Confirmed]
+            .into_iter()
+            .find(|r| r.name() == s)
+            .ok_or_else(|| format!("unknown rank {s:?}: search or confirmed"))
     }
 }
 

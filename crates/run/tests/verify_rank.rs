@@ -111,3 +111,14 @@ fn confirmed_ranking_refuses_a_run_without_confirmations() {
     );
     assert!(!single.join("verify").exists(), "nothing written");
 }
+
+#[test]
+fn a_rank_reads_back_from_its_name() {
+    for r in [Rank::Search, Rank::Confirmed] {
+        assert_eq!(r.name().parse::<Rank>(), Ok(r));
+    }
+    assert_eq!(
+        "best".parse::<Rank>(),
+        Err("unknown rank \"best\": search or confirmed".to_string())
+    );
+}
