@@ -109,10 +109,13 @@ def main():
                          copies_failed=sum(1 for c in copies if c < -1.0),
                          screen_mean_mm=r["fitness_mm"],
                          copies_mm=" ".join(f"{c:.4f}" for c in copies)))
-    with open(os.path.join(a.out, f"points-angle{a.angle:g}.csv"), "w", newline="") as f:
+    # Each file is written beside its place and moved there, so none is ever half written.
+    points = os.path.join(a.out, f"points-angle{a.angle:g}.csv")
+    with open(points + ".tmp", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+    os.replace(points + ".tmp", points)
     holds = lambda r: r["outcome_3d"] == "completed"
     cases = {(s, h): [r for r in rows if r["screen"] == s and holds(r) == h]
              for s in ("pass", "fail") for h in (True, False)}
@@ -140,8 +143,10 @@ def main():
               [r for r in rows if inside(r)]),
         share("both", [r for r in passed if inside(r)]),
     ]
-    with open(os.path.join(a.out, f"summary-angle{a.angle:g}.txt"), "w") as f:
+    summary = os.path.join(a.out, f"summary-angle{a.angle:g}.txt")
+    with open(summary + ".tmp", "w") as f:
         f.write("\n".join(lines) + "\n")
+    os.replace(summary + ".tmp", summary)
     print("\n".join(lines))
 
 
