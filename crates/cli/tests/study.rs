@@ -247,6 +247,10 @@ sets = ['objective="sphere:3"', "generations=2", "popsize=4"]
         "{status}"
     );
     assert!(status.contains("failed before: "), "{status}");
+    assert!(
+        status.contains("waits for 1 run to finish"),
+        "one run, in the singular: {status}"
+    );
     let state = read_json(&d.path().join("study-state.json"));
     let rec = &state["checks"]["verify sphere"];
     assert_eq!(rec["status"], "failed", "{state:#}");

@@ -236,7 +236,8 @@ pub fn status(
                 Readiness::Done => "done".to_string(),
                 Readiness::Waiting(n) => {
                     checks_left += 1;
-                    format!("waits for {n} runs to finish")
+                    let runs = if n == 1 { "run" } else { "runs" };
+                    format!("waits for {n} {runs} to finish")
                 }
                 Readiness::Ready(todo) => {
                     checks_left += 1;
