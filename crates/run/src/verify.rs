@@ -231,11 +231,7 @@ fn run_to_verify<'a>(
     let source = format!("{} (verify)", run_dir.display());
     let scenario = scenarios.index(base.with_overrides(sets, &source)?, timeout);
     let paths = RunPaths::new(run_dir);
-    let records = read_evaluations(&paths.evaluations)?.records;
-    let chosen = match rank {
-        Rank::Search => best_distinct(records, top),
-        Rank::Confirmed => best_confirmed(records, top),
-    };
+    let chosen = best_distinct(read_evaluations(&paths.evaluations)?.records, (top, rank));
     if rank == Rank::Confirmed && chosen.is_empty() {
         return Err(RunError::Other(format!(
             "{}: no confirmed design to rank (--rank confirmed takes a multi-fidelity run's \
@@ -273,59 +269,46 @@ fn run_to_verify<'a>(
     })
 }
 
-/// The `top` best records with distinct designs, best first; failures left out.
+/// The search records of the `top` best distinct designs, best first, failures left out. By
+/// `Rank::Search` a record ranks by its own fitness, and a multi-fidelity run's confirmations are
+/// left out, so that verify ranks one fidelity. By `Rank::Confirmed` each confirmation that
+/// succeeded ranks the search evaluation it confirmed (the same `generation` and `index`) by its
+/// high-fidelity fitness, so a row's search fitness stays the search's. Of equal fitnesses the
+/// earlier record comes first.
 fn best_distinct(
     records: Vec<magevo_format::EvaluationRecord>,
-    top: usize,
+    (top, rank): (usize, Rank),
 ) -> Vec<magevo_format::EvaluationRecord> {
-    let mut records: Vec<_> = records
+    let succeeded =
+        |r: &magevo_format::EvaluationRecord| r.fitness_mm.is_finite() && r.error.is_none();
+    let (high, low): (Vec<_>, Vec<_>) = records
         .into_iter()
-        // A multi-fidelity run's confirmations are not the search's designs: they are checked
-        // as the search evaluated them, so that verify ranks one fidelity.
-        .filter(|r| r.fitness_mm.is_finite() && r.error.is_none() && !r.is_high_fidelity())
-        .collect();
-    records.sort_by(|a, b| b.fitness_mm.total_cmp(&a.fitness_mm));
+        .partition(magevo_format::EvaluationRecord::is_high_fidelity);
+    // (the fitness it ranks by, the search record)
+    let mut ranked: Vec<(f64, magevo_format::EvaluationRecord)> = match rank {
+        Rank::Search => low
+            .into_iter()
+            .filter(succeeded)
+            .map(|r| (r.fitness_mm, r))
+            .collect(),
+        Rank::Confirmed => high
+            .iter()
+            .filter(|h| succeeded(h))
+            .filter_map(|h| {
+                low.iter()
+                    .find(|l| l.generation == h.generation && l.index == h.index)
+                    .map(|l| (h.fitness_mm, l.clone()))
+            })
+            .collect(),
+    };
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut chosen: Vec<magevo_format::EvaluationRecord> = Vec::new();
-    for r in records {
+    for (_, r) in ranked {
         if chosen.len() >= top {
             break;
         }
         if !chosen.iter().any(|c| c.design == r.design) {
             chosen.push(r);
-        }
-    }
-    chosen
-}
-
-/// The search records of the `top` best distinct confirmed designs, best confirmed first: each
-/// confirmation that succeeded, by its high-fidelity fitness, stands for the search evaluation
-/// it confirmed (the same `generation` and `index`), so a row's search fitness stays the
-/// search's.
-fn best_confirmed(
-    records: Vec<magevo_format::EvaluationRecord>,
-    top: usize,
-) -> Vec<magevo_format::EvaluationRecord> {
-    let (high, low): (Vec<_>, Vec<_>) = records
-        .into_iter()
-        .partition(magevo_format::EvaluationRecord::is_high_fidelity);
-    let mut high: Vec<_> = high
-        .into_iter()
-        .filter(|r| r.fitness_mm.is_finite() && r.error.is_none())
-        .collect();
-    // A stable sort: of equal confirmed fitnesses the earlier confirmation first.
-    high.sort_by(|a, b| b.fitness_mm.total_cmp(&a.fitness_mm));
-    let mut chosen: Vec<magevo_format::EvaluationRecord> = Vec::new();
-    for h in high {
-        if chosen.len() >= top {
-            break;
-        }
-        let searched = low
-            .iter()
-            .find(|l| l.generation == h.generation && l.index == h.index);
-        if let Some(l) = searched {
-            if !chosen.iter().any(|c| c.design == l.design) {
-                chosen.push(l.clone());
-            }
         }
     }
     chosen
