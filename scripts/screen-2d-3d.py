@@ -123,10 +123,12 @@ def main():
     limit = 6.6 - a.margin_um
     inside = lambda r: r["rise_2d_um"] <= limit
 
-    def share(label, sel):
+    def share(label, sel, names=True):
+        """How many of `sel` fail in 3D, and (with `names`) which."""
         bad = [r["run"] for r in sel if not holds(r)]
-        return (f"{label}: {len(bad)} of {len(sel)} fail in 3D"
-                + (f" ({100 * len(bad) / len(sel):.1f}%)" if sel else "") + "  " + " ".join(bad))
+        line = f"{label}: {len(bad)} of {len(sel)} fail in 3D" + (
+            f" ({100 * len(bad) / len(sel):.1f}%)" if sel else "")
+        return line + ("  " + " ".join(bad) if names else "")
 
     lines = [
         f"{len(rows)} distinct best designs simulated in 3D; screen: {a.copies} copies in 2D, "
@@ -137,8 +139,8 @@ def main():
         f"screen fails, holds in 3D:   {len(cases[('fail', True)])}  "
         + " ".join(r["run"] for r in cases[("fail", True)]),
         f"screen fails, fails in 3D:   {len(cases[('fail', False)])}",
-        share("all designs", rows).split("  ")[0],
-        share("the designs that pass the screen", passed).split("  ")[0],
+        share("all designs", rows, names=False),
+        share("the designs that pass the screen", passed, names=False),
         share(f"the 2D rise (gait/best_trajectory.csv) at most {limit:g} µm (a {a.margin_um:g} µm margin)",
               [r for r in rows if inside(r)]),
         share("both", [r for r in passed if inside(r)]),
