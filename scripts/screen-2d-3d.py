@@ -2,7 +2,8 @@
 """Does a 2D check under small fabrication errors predict which 2D winners fail in 3D?
 
 For every run in results/ whose best design was simulated in 3D (`magevo verify --dim 3`, the
-verify/ folder, or `magevo simulate --run RUN --dim 3 --out RUN/3d-best`), the best design is
+verify/ folder, or `magevo simulate --run RUN --dim 3 --out RUN/3d-best`) and whose search did
+not itself screen its bests (`[multi_fidelity]` with `fitness.robust`), the best design is
 simulated again in 2D, in the scenario of that 3D check, K times with every segment's
 magnetization turned by its own uniform angle in ±ANGLE degrees (`fitness.robust`, drawn from the
 design's bits, so each run gives the same draws every time: docs/robustness.md). The screen
@@ -36,11 +37,23 @@ from walker_study import central_rise, read_trajectory, simulate_once
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+def screened_in_search(run):
+    """Whether the run's search confirmed its bests by a perturbed 2D screen (`[multi_fidelity]`
+    with `fitness.robust` in its scenario): its winner was chosen by the screen, so it is no
+    evidence for the screen."""
+    with open(os.path.join(run, "config.resolved.toml"), "rb") as f:
+        mf = tomllib.load(f).get("multi_fidelity", {})
+    return "robust" in mf.get("scenario", {}).get("fitness", {})
+
+
 def checked_runs(results):
     """(run directory, 3D outcome, 3D distance mm, the check's scenario overrides) for every run
-    under `results` whose best was simulated in 3D."""
+    under `results` whose best was simulated in 3D, less those screened in their search."""
     out = []
-    for run in sorted(glob.glob(os.path.join(results, "*", "seed*"))):
+    for run in sorted(glob.glob(os.path.join(results, "*", "seed*", ""))):
+        run = run.rstrip(os.sep)
+        if screened_in_search(run):
+            continue
         verify = os.path.join(run, "verify", "verify.json")
         best3d = os.path.join(run, "3d-best", "summary.json")
         if os.path.exists(verify):

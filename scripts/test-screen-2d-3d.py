@@ -29,9 +29,12 @@ json.dump({"robust": {"fitness_mm": min(copies), "perturbation_fitness_mm": copi
 '''
 
 
-def run_dir(root, name, vector, rise_um, verify=None, best3d=None):
+def run_dir(root, name, vector, rise_um, verify=None, best3d=None, screened=False):
     d = os.path.join(root, name)
     os.makedirs(os.path.join(d, "gait"))
+    with open(os.path.join(d, "config.resolved.toml"), "w") as f:
+        f.write("[multi_fidelity]\ndim = 2\n[multi_fidelity.scenario.fitness.robust]\nperturbations = 8\n"
+                if screened else "[multi_fidelity]\ndim = 3\n")
     with open(os.path.join(d, "best.toml"), "w") as f:
         f.write(f"vector = {vector!r}\n")
     with open(os.path.join(d, "gait", "best_trajectory.csv"), "w") as f:
@@ -66,6 +69,8 @@ with tempfile.TemporaryDirectory() as tmp:
     run_dir(res, "pass-b/seed1", [0.2], -5.0, verify=verified("height"))  # passes, fails in 3D
     c = run_dir(res, "fail-c/seed1", [0.3], -100.0, best3d={"termination_reason": "backward", "distance_mm": -0.4})
     run_dir(res, "fail-d/seed1", [0.4], -100.0, verify=verified("completed", dim=2))  # a 2D check
+    # A winner the search's own screen chose: no evidence for the screen.
+    run_dir(res, "pass-e/seed1", [0.5], -50.0, verify=verified("completed"), screened=True)
     done = subprocess.run([sys.executable, os.path.join(HERE, "screen-2d-3d.py"), "--results", res,
                            "--magevo", fake, "--jobs", "1"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
@@ -81,6 +86,7 @@ with tempfile.TemporaryDirectory() as tmp:
     assert "both: 0 of 1 fail in 3D (0.0%)" in out, out
     assert not os.path.exists(os.path.join(res, "pass-a", "seed2", "screen-2d-angle2")), "a repeat is screened once"
     assert not os.path.exists(os.path.join(res, "fail-d", "seed1", "screen-2d-angle2")), "a 2D check is no 3D check"
+    assert not os.path.exists(os.path.join(res, "pass-e", "seed1", "screen-2d-angle2")), "screened in its search"
     # The overrides: verify.json's less the dimension; 3d-best's height rule keys.
     args_a = json.load(open(os.path.join(res, "pass-a", "seed1", "screen-2d-angle2.args.json")))
     assert "x=1" in args_a and "dim=3" not in args_a and args_a[args_a.index("--dim") + 1] == "2", args_a
