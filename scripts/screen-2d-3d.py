@@ -26,53 +26,13 @@ goes to RUN/screen-2d-angle<ANGLE>/ and is skipped when its summary.json exists.
 
 import argparse
 import csv
-import glob
 import json
 import os
-import tomllib
 from concurrent.futures import ThreadPoolExecutor
 
-from walker_study import central_rise, read_trajectory, simulate_once
+from walker_study import central_rise, distinct_checked_runs, read_trajectory, simulate_once
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def screened_in_search(run):
-    """Whether the run's search confirmed its bests by a perturbed 2D screen (`[multi_fidelity]`
-    with `fitness.robust` in its scenario): its winner was chosen by the screen, so it is no
-    evidence for the screen."""
-    with open(os.path.join(run, "config.resolved.toml"), "rb") as f:
-        mf = tomllib.load(f).get("multi_fidelity", {})
-    return "robust" in mf.get("scenario", {}).get("fitness", {})
-
-
-def checked_runs(results):
-    """(run directory, 3D outcome, 3D distance mm, the check's scenario overrides) for every run
-    under `results` whose best was simulated in 3D, less those screened in their search."""
-    out = []
-    for run in sorted(glob.glob(os.path.join(results, "*", "seed*", ""))):
-        run = run.rstrip(os.sep)
-        if screened_in_search(run):
-            continue
-        verify = os.path.join(run, "verify", "verify.json")
-        best3d = os.path.join(run, "3d-best", "summary.json")
-        if os.path.exists(verify):
-            with open(verify) as f:
-                v = json.load(f)
-            if v.get("dim") != 3:
-                continue
-            top = [d for d in v["designs"] if d["rank"] == 1][0]
-            sets = [s for s in v["overrides"] if not s.startswith("dim=")]
-            out.append((run, top["verify_reason"], top["verify_distance_mm"], sets))
-        elif os.path.exists(best3d):
-            with open(best3d) as f:
-                s = json.load(f)
-            with open(os.path.join(run, "3d-best", "scenario.resolved.toml"), "rb") as f:
-                fitness = tomllib.load(f)["fitness"]
-            sets = [f"fitness.height_rule.max_rise_mm={fitness['height_rule']['max_rise_mm']}",
-                    f"fitness.height_from_s={fitness.get('height_from_s', 0.0)}"]
-            out.append((run, s["termination_reason"], s["distance_mm"], sets))
-    return out
 
 
 def screen(a, run, sets):
@@ -97,15 +57,7 @@ def main():
     p.add_argument("--magevo", default=os.path.join(ROOT, "target", "release", "magevo"))
     a = p.parse_args()
     a.out = a.out or os.path.join(a.results, "screen-2d-3d")
-    # Runs that repeat another evaluation for evaluation (docs: results/README.md) have the same
-    # best design and 3D check: each design is screened and counted once, under its first run.
-    runs, seen = [], set()
-    for r in checked_runs(a.results):
-        with open(os.path.join(r[0], "best.toml"), "rb") as f:
-            key = (repr(tomllib.load(f)["vector"]), repr(r[3]))
-        if key not in seen:
-            seen.add(key)
-            runs.append(r)
+    runs = distinct_checked_runs(a.results)
     with ThreadPoolExecutor(a.jobs) as pool:
         robust = list(pool.map(lambda r: screen(a, r[0], r[3]), runs))
     os.makedirs(a.out, exist_ok=True)

@@ -1,14 +1,17 @@
 """What the study scripts share: running `magevo simulate` once per output folder, reading a
-trajectory, the central segment's rise, and the Spearman rank correlation.
+trajectory, the central segment's rise, the Spearman rank correlation, and the runs of results/
+whose best was checked in 3D.
 
 Imported by scripts/convergence.py, scripts/random-2d-3d.py, scripts/mo-front-3d.py,
-scripts/rise-2d-3d.py, scripts/screen-2d-3d.py, scripts/flip-study.py and scripts/flip-snap.py (each run as `python3 scripts/NAME.py`, so this folder is on the path).
+scripts/rise-2d-3d.py, scripts/screen-2d-3d.py, scripts/screen-select.py, scripts/flip-study.py and scripts/flip-snap.py (each run as `python3 scripts/NAME.py`, so this folder is on the path).
 """
 
 import csv
+import glob
 import json
 import os
 import subprocess
+import tomllib
 
 # The walker falls onto the floor for its first ~30 ms; the rise is measured after it has landed.
 LANDED_S = 0.05
@@ -79,3 +82,55 @@ def pearson(a, b):
 def spearman(a, b):
     """The Spearman rank correlation of two equally long sequences (ties at their mean rank)."""
     return pearson(ranks(a), ranks(b))
+
+
+def screened_in_search(run):
+    """Whether the run's search confirmed its bests by a perturbed 2D screen (`[multi_fidelity]`
+    with `fitness.robust` in its scenario): its winner was chosen by the screen, so it is no
+    evidence for the screen."""
+    with open(os.path.join(run, "config.resolved.toml"), "rb") as f:
+        mf = tomllib.load(f).get("multi_fidelity", {})
+    return "robust" in mf.get("scenario", {}).get("fitness", {})
+
+
+def checked_runs(results):
+    """(run directory, 3D outcome, 3D distance mm, the check's scenario overrides) for every run
+    under `results` whose best was simulated in 3D, less those screened in their search."""
+    out = []
+    for run in sorted(glob.glob(os.path.join(results, "*", "seed*", ""))):
+        run = run.rstrip(os.sep)
+        if screened_in_search(run):
+            continue
+        verify = os.path.join(run, "verify", "verify.json")
+        best3d = os.path.join(run, "3d-best", "summary.json")
+        if os.path.exists(verify):
+            with open(verify) as f:
+                v = json.load(f)
+            if v.get("dim") != 3:
+                continue
+            top = [d for d in v["designs"] if d["rank"] == 1][0]
+            sets = [s for s in v["overrides"] if not s.startswith("dim=")]
+            out.append((run, top["verify_reason"], top["verify_distance_mm"], sets))
+        elif os.path.exists(best3d):
+            with open(best3d) as f:
+                s = json.load(f)
+            with open(os.path.join(run, "3d-best", "scenario.resolved.toml"), "rb") as f:
+                fitness = tomllib.load(f)["fitness"]
+            sets = [f"fitness.height_rule.max_rise_mm={fitness['height_rule']['max_rise_mm']}",
+                    f"fitness.height_from_s={fitness.get('height_from_s', 0.0)}"]
+            out.append((run, s["termination_reason"], s["distance_mm"], sets))
+    return out
+
+
+def distinct_checked_runs(results):
+    """checked_runs, each design counted once: runs that repeat another evaluation for evaluation
+    (results/README.md) have the same best design and 3D check, and only the first is kept."""
+    runs, seen = [], set()
+    for r in checked_runs(results):
+        with open(os.path.join(r[0], "best.toml"), "rb") as f:
+            key = (repr(tomllib.load(f)["vector"]), repr(r[3]))
+        if key not in seen:
+            seen.add(key)
+            runs.append(r)
+    return runs
+

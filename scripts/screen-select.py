@@ -1,0 +1,176 @@
+#!/usr/bin/env python3
+"""Choose each run's winner by the 2D screen, then check that winner in 3D.
+
+The screen (scripts/screen-2d-3d.py, docs/validation.md): K copies of a design in 2D, each
+segment's magnetization turned by its own uniform angle in ±ANGLE degrees (`fitness.robust`); it
+passes when every copy completes. For every run that screen-2d-3d.py counts (its best simulated in
+3D, its search not screened, repeats counted once), the winner under the screen is the best design
+of the search that passes it: the run's best first (its screen is screen-2d-3d.py's,
+RUN/screen-2d-angle<ANGLE>/), then the search's other distinct designs that completed, by their
+fitness in the search, at most --max-candidates of them, each screened in the scenario of the run's
+3D check into RUN/screen-select-angle<ANGLE>/cand<NN>/. The first that passes is simulated in 3D in
+that scenario (RUN/screen-select-angle<ANGLE>/3d/) unless it is the best, whose 3D verdict is known.
+RUN/screen-select-angle<ANGLE>/select.json records every candidate and the verdict.
+
+Where the best passes, its 3D verdict helped choose ANGLE (the threshold was read off
+screen-2d-3d.py's table), so it is no test of the screen; the winners that the screen moved to
+another design are. The summary counts both, and how much 2D distance the screen cost.
+
+Every simulation is skipped when its summary.json exists, so a stopped call continues where it
+stopped; select.json is written last.
+
+  python3 scripts/screen-select.py [--results results] [--out RESULTS/screen-2d-3d] [--angle 5]
+      [--copies 8] [--max-candidates 12] [--filter TEXT ...] [--jobs 2] [--magevo target/release/magevo]
+"""
+
+import argparse
+import csv
+import json
+import os
+import statistics
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
+
+from walker_study import distinct_checked_runs, simulate_once
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def candidates(run, best):
+    """The run's best design, then the search's other distinct designs that completed, by their
+    fitness in the search (best first): (design, search fitness mm)."""
+    seen, out = {repr(best["vector"])}, [(best["vector"], best["fitness_mm"])]
+    rows = []
+    with open(os.path.join(run, "evaluations.jsonl")) as f:
+        for line in f:
+            e = json.loads(line)
+            if e.get("termination_reason") == "completed" and e.get("fitness_mm") is not None:
+                rows.append((e["fitness_mm"], e["design"]))
+    # Sorted by fitness alone (stable, so ties keep the search's order).
+    for fit, design in sorted(rows, key=lambda r: -r[0]):
+        if repr(design) not in seen:
+            seen.add(repr(design))
+            out.append((design, fit))
+    return out
+
+
+def simulate(a, run, design, sets, dim, out, screened):
+    """`magevo simulate` of `design` (None: the run's best, as screen-2d-3d.py runs it) in the run's
+    scenario with the 3D check's `sets`, at `dim`, with the screen's copies when `screened`."""
+    args = [a.magevo, "simulate", "-q", "--threads", "1", "--run", run, "--dim", str(dim)]
+    if design is not None:
+        args += ["--design", ",".join(repr(float(v)) for v in design)]
+    if screened:
+        args += ["--set", f"fitness.robust.perturbations={a.copies}",
+                 "--set", f"fitness.robust.angle_deg={a.angle}"]
+    for s in sets:
+        args += ["--set", s]
+    return simulate_once(args, out)
+
+
+def select(a, run, reason3, dist3, sets):
+    """Screens the run's candidates in order until one passes; that one in 3D. Returns select.json's
+    content (and writes it)."""
+    folder = os.path.join(run, f"screen-select-angle{a.angle:g}")
+    record = os.path.join(folder, "select.json")
+    if os.path.exists(record):
+        with open(record) as f:
+            return json.load(f)
+    with open(os.path.join(run, "best.toml"), "rb") as f:
+        best = tomllib.load(f)
+    tried, winner = [], None
+    for k, (design, fit) in enumerate(candidates(run, best)[: a.max_candidates]):
+        # The best's screen is screen-2d-3d.py's: the same command, in the same folder.
+        out = (os.path.join(run, f"screen-2d-angle{a.angle:g}") if k == 0
+               else os.path.join(folder, f"cand{k:02d}"))
+        r = simulate(a, run, design if k > 0 else None, sets, 2, out, True)["robust"]
+        tried.append(dict(candidate=k, search_fitness_mm=fit, screen_worst_reason=r["worst_reason"],
+                          screen_copies_mm=r["perturbation_fitness_mm"], design=design))
+        if r["worst_reason"] == "completed":
+            winner = k
+            break
+    verdict = None
+    if winner == 0:
+        verdict = dict(reason=reason3, distance_mm=dist3, source="the run's own 3D check")
+    elif winner is not None:
+        s3 = simulate(a, run, tried[winner]["design"], sets, 3, os.path.join(folder, "3d"), False)
+        verdict = dict(reason=s3["termination_reason"], distance_mm=s3["distance_mm"],
+                       source=os.path.relpath(os.path.join(folder, "3d"), a.results))
+    content = dict(run=os.path.relpath(run, a.results), angle_deg=a.angle, copies=a.copies,
+                   max_candidates=a.max_candidates, overrides=sets,
+                   best_3d=dict(reason=reason3, distance_mm=dist3),
+                   winner=winner, winner_3d=verdict, candidates=tried)
+    os.makedirs(folder, exist_ok=True)
+    with open(record + ".tmp", "w") as f:
+        json.dump(content, f, indent=1)
+    os.replace(record + ".tmp", record)
+    return content
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--results", default=os.path.join(ROOT, "results"))
+    p.add_argument("--out", default=None, help="default: RESULTS/screen-2d-3d")
+    p.add_argument("--angle", type=float, default=5.0)
+    p.add_argument("--copies", type=int, default=8)
+    p.add_argument("--max-candidates", type=int, default=12,
+                   help="designs screened per run, the best included; a run with none passing has no winner")
+    p.add_argument("--filter", action="append", default=[],
+                   help="only runs whose name (e.g. cmaes-thesis/seed3) contains this; repeatable")
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--magevo", default=os.path.join(ROOT, "target", "release", "magevo"))
+    a = p.parse_args()
+    a.out = a.out or os.path.join(a.results, "screen-2d-3d")
+    runs = [r for r in distinct_checked_runs(a.results)
+            if not a.filter or any(t in os.path.relpath(r[0], a.results) for t in a.filter)]
+    with ThreadPoolExecutor(a.jobs) as pool:
+        done = list(pool.map(lambda r: select(a, *r), runs))
+    rows = []
+    for c in done:
+        w = c["winner"]
+        best_fit = c["candidates"][0]["search_fitness_mm"]
+        rows.append(dict(
+            run=c["run"], best_3d=c["best_3d"]["reason"], screened=len(c["candidates"]),
+            winner=("" if w is None else w),
+            winner_search_mm=("" if w is None else c["candidates"][w]["search_fitness_mm"]),
+            best_search_mm=best_fit,
+            winner_3d=("" if w is None else c["winner_3d"]["reason"]),
+            winner_3d_mm=("" if w is None else c["winner_3d"]["distance_mm"])))
+    os.makedirs(a.out, exist_ok=True)
+    table = os.path.join(a.out, f"select-angle{a.angle:g}.csv")
+    with open(table + ".tmp", "w", newline="") as f:
+        wr = csv.DictWriter(f, fieldnames=list(rows[0]))
+        wr.writeheader()
+        wr.writerows(rows)
+    os.replace(table + ".tmp", table)
+    kept = [r for r in rows if r["winner"] == 0]
+    moved = [r for r in rows if r["winner"] not in ("", 0)]
+    none = [r for r in rows if r["winner"] == ""]
+    fails = lambda sel: [r["run"] for r in sel if r["winner_3d"] != "completed"]
+
+    def line(label, sel):
+        bad = fails(sel)
+        pct = f" ({100 * len(bad) / len(sel):.1f}%)" if sel else ""
+        return f"{label}: {len(bad)} of {len(sel)} fail in 3D{pct}  " + " ".join(bad)
+
+    cost = [r["winner_search_mm"] / r["best_search_mm"] for r in moved if r["best_search_mm"] > 0]
+    lines = [
+        f"{len(rows)} runs; screen: {a.copies} copies in 2D at ±{a.angle:g}°, pass = all complete; "
+        f"winner = the best design of the search that passes, of at most {a.max_candidates} screened",
+        line("winners that are the run's best (their verdict helped choose the angle)", kept),
+        line("winners the screen moved to another design (the test)", moved),
+        line("all winners", kept + moved),
+        f"runs without a winner in {a.max_candidates} designs: {len(none)}  "
+        + " ".join(r["run"] for r in none),
+        (f"moved winners' search fitness / the best's: median {statistics.median(cost):.3f}, "
+         f"range {min(cost):.3f}-{max(cost):.3f}" if cost else "no moved winners"),
+    ]
+    summary = os.path.join(a.out, f"select-angle{a.angle:g}.txt")
+    with open(summary + ".tmp", "w") as f:
+        f.write("\n".join(lines) + "\n")
+    os.replace(summary + ".tmp", summary)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
