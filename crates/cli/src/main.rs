@@ -127,6 +127,11 @@ struct SimulateArgs {
     /// human, a design file (best.toml), or comma-separated values y1,z1,y2,z2,...
     #[arg(long, allow_hyphen_values = true)]
     design: Option<String>,
+    /// With --run: the design of the run's evaluation of this generation and index
+    /// (evaluations.jsonl), decoded by the run's encoding, with its searched keys.
+    #[arg(long, value_name = "GEN:INDEX", requires = "run", conflicts_with = "design",
+          value_parser = parse_evaluation)]
+    evaluation: Option<(u64, usize)>,
     /// 2 or 3.
     #[arg(long)]
     dim: Option<usize>,
@@ -275,6 +280,16 @@ fn bar(len: u64, quiet: bool, template: &str) -> ProgressBar {
     pb
 }
 
+/// `--evaluation GEN:INDEX`, as evaluations.jsonl numbers them (from 0).
+fn parse_evaluation(arg: &str) -> std::result::Result<(u64, usize), String> {
+    let bad = || format!("{arg:?}: expected GEN:INDEX, two whole numbers from 0 (e.g. 11:3)");
+    let (g, i) = arg.split_once(':').ok_or_else(bad)?;
+    Ok((
+        g.trim().parse().map_err(|_| bad())?,
+        i.trim().parse().map_err(|_| bad())?,
+    ))
+}
+
 impl SimulateArgs {
     fn request(&self) -> SimulateRequest {
         SimulateRequest {
@@ -283,6 +298,7 @@ impl SimulateArgs {
             run: self.run.clone(),
             preset: self.preset.clone(),
             design: self.design.clone().map(DesignInput::Arg),
+            evaluation: self.evaluation,
             dim: self.dim,
             duration_s: self.duration,
             sets: self.sets.clone(),

@@ -651,6 +651,81 @@ fn field_frequency_searched_with_the_magnetization() {
     let by_rank = |r: &str| c.rows.iter().find(|row| row[rank] == r).unwrap()[col].clone();
     assert_eq!(by_rank("1").parse::<f64>().ok(), Some(hz), "{:?}", c.rows);
     assert_eq!(by_rank("0"), "", "{:?}", c.rows);
+
+    // simulate --evaluation GEN:INDEX decodes any evaluation of the run by its encoding, the
+    // frequency gene included, and reproduces the fitness evaluations.jsonl recorded for it.
+    for e in read_jsonl(&out.join("evaluations.jsonl")).iter().take(3) {
+        let (g, i) = (
+            e["generation"].as_u64().unwrap(),
+            e["index"].as_u64().unwrap(),
+        );
+        let sim = d.path().join(format!("sim_eval_{g}_{i}"));
+        let which = format!("{g}:{i}");
+        run_ok(
+            d.path(),
+            &[
+                "simulate",
+                "--run",
+                s(&out),
+                "--evaluation",
+                &which,
+                "-q",
+                "--out",
+                s(&sim),
+            ],
+        );
+        let sum = read_json(&sim.join("summary.json"));
+        assert_eq!(sum["fitness_mm"], e["fitness_mm"], "{which}: {sum:#}");
+        let label = format!("generation {g} index {i}");
+        assert!(sum["design"].as_str().unwrap().ends_with(&label), "{sum:#}");
+        let resolved: toml::Table = std::fs::read_to_string(sim.join("scenario.resolved.toml"))
+            .unwrap()
+            .parse()
+            .unwrap();
+        // A gene beyond [-1, 1] folds back into the range (design.rs); one inside maps linearly.
+        let gene = e["design"][18].as_f64().unwrap();
+        let f = resolved["field"]["frequency_hz"].as_float().unwrap();
+        assert!((5.0..=30.0).contains(&f), "{which}: {f} Hz");
+        assert!(
+            gene.abs() > 1.0 || (f - (5.0 + 12.5 * (gene + 1.0))).abs() < 1e-9,
+            "{which}: {f} Hz"
+        );
+    }
+    // An evaluation the run does not have, and one named without its run or beside a design.
+    let err = run_err(
+        d.path(),
+        &["simulate", "--run", s(&out), "--evaluation", "999:0", "-q"],
+    );
+    assert_contains_all(
+        &err,
+        &[
+            "--evaluation",
+            "999:0",
+            "evaluations.jsonl",
+            "generations 0 to",
+        ],
+    );
+    let err = run_err(d.path(), &["simulate", "--evaluation", "0:0", "-q"]);
+    assert_contains_all(&err, &["--run"]);
+    let err = run_err(
+        d.path(),
+        &[
+            "simulate",
+            "--run",
+            s(&out),
+            "--evaluation",
+            "0:0",
+            "--design",
+            "human",
+            "-q",
+        ],
+    );
+    assert_contains_all(&err, &["--evaluation", "--design"]);
+    let err = run_err(
+        d.path(),
+        &["simulate", "--run", s(&out), "--evaluation", "0-0", "-q"],
+    );
+    assert_contains_all(&err, &["GEN:INDEX", "0-0"]);
 }
 
 /// `simulate --run RUN_DIR` simulates in the run's own scenario (here the published code's

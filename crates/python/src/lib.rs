@@ -274,6 +274,7 @@ fn simulate<'py>(
         run: None,
         preset,
         design,
+        evaluation: None,
         dim,
         duration_s,
         sets,

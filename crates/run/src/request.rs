@@ -49,6 +49,10 @@ pub struct SimulateRequest {
     pub preset: Option<String>,
     /// The design; None: the scenario's own magnetization (or the run's best).
     pub design: Option<DesignInput>,
+    /// With `run`, instead of `design`: the design of the run's search evaluation of this
+    /// (generation, index) in evaluations.jsonl, decoded by the run's encoding, with the values
+    /// of its searched keys.
+    pub evaluation: Option<(u64, usize)>,
     /// `--dim`
     pub dim: Option<usize>,
     /// `--duration`, s.
@@ -79,20 +83,31 @@ pub struct SimulationPlan {
 }
 
 impl SimulateRequest {
-    /// The design: the one asked for, else the run's best design.
-    fn design(&self) -> Option<DesignInput> {
-        self.design.clone().or_else(|| {
-            self.run
+    /// The design: the one asked for (a design, or an evaluation of the run), else the run's
+    /// best design.
+    fn design(&self) -> Result<Option<DesignInput>, RunError> {
+        match (self.evaluation, &self.run, &self.design) {
+            (Some(_), _, Some(_)) => Err(RunError::Other(
+                "--evaluation and --design both name the design; give one".into(),
+            )),
+            (Some(_), None, None) => Err(RunError::Other(
+                "--evaluation names an evaluation of a run: give the run with --run".into(),
+            )),
+            (Some((generation, index)), Some(run), None) => {
+                evaluation_design(run, generation, index).map(Some)
+            }
+            (None, _, Some(d)) => Ok(Some(d.clone())),
+            (None, run, None) => Ok(run
                 .as_ref()
-                .map(|r| DesignInput::Arg(r.join("best.toml").display().to_string()))
-        })
+                .map(|r| DesignInput::Arg(r.join("best.toml").display().to_string()))),
+        }
     }
 
     /// Lays the layers, reads the design and converts the frame intervals. The layers, lowest
     /// first: the scenario (the run's, the given one, or preset under file), the design's searched
     /// keys, `--dim`, `--duration`, then `--set`, which wins.
     pub fn resolve(&self) -> Result<SimulationPlan, RunError> {
-        let design = self.design();
+        let design = self.design()?;
         // A design found with searched scenario keys (the field's frequency, say) is simulated
         // with their values, unless a flag or `--set` names the key again.
         let design_sets = match &design {
@@ -211,6 +226,51 @@ pub fn run_scenario(run: &Path) -> Result<Scenario, RunError> {
             "--run {}: a test-function run has no robot to simulate",
             run.display()
         ))
+    })
+}
+
+/// The design of the search evaluation (`generation`, `index`) of `run` (a multi-fidelity run's
+/// confirmation, which shares them, is passed over), decoded by the run's design space: its
+/// magnetization and the values of its searched keys, labelled as best.toml's source is.
+pub fn evaluation_design(
+    run: &Path,
+    generation: u64,
+    index: usize,
+) -> Result<DesignInput, RunError> {
+    let exp = resolved_experiment(run)?;
+    let Some(space) = exp.design_space() else {
+        return Err(RunError::Other(format!(
+            "--run {}: a test-function run has no design to simulate",
+            run.display()
+        )));
+    };
+    let log = magevo_format::read_evaluations(&run.join(magevo_format::EVALUATIONS_FILE))?;
+    let search = || log.records.iter().filter(|r| !r.is_high_fidelity());
+    let Some(record) = search().find(|r| r.generation == generation && r.index == index) else {
+        let last = search().map(|r| r.generation).max();
+        return Err(RunError::invalid(
+            "--evaluation",
+            "generation:index",
+            format!("{generation}:{index}"),
+            match last {
+                Some(g) => format!(
+                    "an evaluation in {}/evaluations.jsonl (generations 0 to {g})",
+                    run.display()
+                ),
+                None => format!("an evaluation, but {} has none yet", run.display()),
+            },
+        ));
+    };
+    let design = space.decode(&record.design).map_err(|reason| {
+        RunError::Other(format!(
+            "--evaluation {generation}:{index}: the design of {} does not decode: {reason}",
+            run.display()
+        ))
+    })?;
+    Ok(DesignInput::Given {
+        magnetization: design.magnetization,
+        settings: design.settings,
+        label: format!("{} generation {generation} index {index}", run.display()),
     })
 }
 
