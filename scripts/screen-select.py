@@ -38,28 +38,32 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def candidates(run, best):
     """The run's best design, then the search's other distinct designs that completed, by their
-    fitness in the search (best first): (design, search fitness mm)."""
-    seen, out = {repr(best["vector"])}, [(best["vector"], best["fitness_mm"])]
+    fitness in the search (best first): (design vector, search fitness mm, "GEN:INDEX" or None for
+    the best, which is simulated from best.toml)."""
+    seen, out = {repr(best["vector"])}, [(best["vector"], best["fitness_mm"], None)]
     rows = []
     with open(os.path.join(run, "evaluations.jsonl")) as f:
         for line in f:
             e = json.loads(line)
-            if e.get("termination_reason") == "completed" and e.get("fitness_mm") is not None:
-                rows.append((e["fitness_mm"], e["design"]))
+            # A multi-fidelity confirmation is no design of the search.
+            if (e.get("termination_reason") == "completed" and e.get("fitness_mm") is not None
+                    and e.get("fidelity", "low") == "low"):
+                rows.append((e["fitness_mm"], e["design"], f"{e['generation']}:{e['index']}"))
     # Sorted by fitness alone (stable, so ties keep the search's order).
-    for fit, design in sorted(rows, key=lambda r: -r[0]):
+    for fit, design, which in sorted(rows, key=lambda r: -r[0]):
         if repr(design) not in seen:
             seen.add(repr(design))
-            out.append((design, fit))
+            out.append((design, fit, which))
     return out
 
 
-def simulate(a, run, design, sets, dim, out, screened):
-    """`magevo simulate` of `design` (None: the run's best, as screen-2d-3d.py runs it) in the run's
-    scenario with the 3D check's `sets`, at `dim`, with the screen's copies when `screened`."""
+def simulate(a, run, which, sets, dim, out, screened):
+    """`magevo simulate` of the run's evaluation `which` ("GEN:INDEX", decoded by the run's
+    encoding; None: the run's best, as screen-2d-3d.py runs it) in the run's scenario with the 3D
+    check's `sets`, at `dim`, with the screen's copies when `screened`."""
     args = [a.magevo, "simulate", "-q", "--threads", "1", "--run", run, "--dim", str(dim)]
-    if design is not None:
-        args += ["--design", ",".join(repr(float(v)) for v in design)]
+    if which is not None:
+        args += ["--evaluation", which]
     if screened:
         args += ["--set", f"fitness.robust.perturbations={a.copies}",
                  "--set", f"fitness.robust.angle_deg={a.angle}"]
@@ -79,12 +83,13 @@ def select(a, run, reason3, dist3, sets):
     with open(os.path.join(run, "best.toml"), "rb") as f:
         best = tomllib.load(f)
     tried, winner = [], None
-    for k, (design, fit) in enumerate(candidates(run, best)[: a.max_candidates]):
+    for k, (design, fit, which) in enumerate(candidates(run, best)[: a.max_candidates]):
         # The best's screen is screen-2d-3d.py's: the same command, in the same folder.
         out = (os.path.join(run, f"screen-2d-angle{a.angle:g}") if k == 0
                else os.path.join(folder, f"cand{k:02d}"))
-        r = simulate(a, run, design if k > 0 else None, sets, 2, out, True)["robust"]
-        tried.append(dict(candidate=k, search_fitness_mm=fit, screen_worst_reason=r["worst_reason"],
+        r = simulate(a, run, which, sets, 2, out, True)["robust"]
+        tried.append(dict(candidate=k, evaluation=which, search_fitness_mm=fit,
+                          screen_worst_reason=r["worst_reason"],
                           screen_copies_mm=r["perturbation_fitness_mm"], design=design))
         if r["worst_reason"] == "completed":
             winner = k
@@ -93,7 +98,7 @@ def select(a, run, reason3, dist3, sets):
     if winner == 0:
         verdict = dict(reason=reason3, distance_mm=dist3, source="the run's own 3D check")
     elif winner is not None:
-        s3 = simulate(a, run, tried[winner]["design"], sets, 3, os.path.join(folder, "3d"), False)
+        s3 = simulate(a, run, tried[winner]["evaluation"], sets, 3, os.path.join(folder, "3d"), False)
         verdict = dict(reason=s3["termination_reason"], distance_mm=s3["distance_mm"],
                        source=os.path.relpath(os.path.join(folder, "3d"), a.results))
     content = dict(run=os.path.relpath(run, a.results), angle_deg=a.angle, copies=a.copies,

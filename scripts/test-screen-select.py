@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Tests scripts/screen-select.py on a made-up results folder with a stand-in for `magevo
 simulate`: the order in which a run's designs are screened (the best, then the search's distinct
-completed designs by fitness), where the screening stops, which winners are simulated in 3D, the
+completed designs by fitness, each named by its evaluation), where the screening stops, which winners are simulated in 3D, the
 summary's counts, and that a second call simulates nothing again."""
 
 import json
@@ -19,8 +19,10 @@ import json, os, sys, tomllib
 args = sys.argv[1:]
 out = args[args.index("--out") + 1]
 run = args[args.index("--run") + 1]
-if "--design" in args:
-    design = [float(v) for v in args[args.index("--design") + 1].split(",")]
+if "--evaluation" in args:
+    g, i = (int(v) for v in args[args.index("--evaluation") + 1].split(":"))
+    records = [json.loads(l) for l in open(os.path.join(run, "evaluations.jsonl"))]
+    design = [e["design"] for e in records if (e["generation"], e["index"]) == (g, i)][0]
 else:
     design = tomllib.load(open(os.path.join(run, "best.toml"), "rb"))["vector"]
 os.makedirs(out)
@@ -47,8 +49,12 @@ def run_dir(root, name, best, evaluations):
         json.dump({"dim": 3, "overrides": ["dim=3", "x=1"],
                    "designs": [{"rank": 1, "verify_reason": "height", "verify_distance_mm": 1.5}]}, f)
     with open(os.path.join(d, "evaluations.jsonl"), "w") as f:
-        for design, fit, reason in [(best, 3.0, "completed"), *evaluations]:
-            f.write(json.dumps({"design": design, "fitness_mm": fit, "termination_reason": reason}) + "\n")
+        for i, (design, fit, reason) in enumerate([(best, 3.0, "completed"), *evaluations]):
+            f.write(json.dumps({"generation": i // 2, "index": i % 2, "design": design,
+                                "fitness_mm": fit, "termination_reason": reason}) + "\n")
+        # A multi-fidelity confirmation of the best is no candidate of its own.
+        f.write(json.dumps({"generation": 0, "index": 0, "design": [0.95, 1.0], "fitness_mm": 8.0,
+                            "termination_reason": "completed", "fidelity": "high"}) + "\n")
     return d
 
 
@@ -88,7 +94,9 @@ with tempfile.TemporaryDirectory() as tmp:
     # the 3D check is the check's scenario without the screen's copies.
     assert os.path.exists(os.path.join(b, "screen-2d-angle5", "summary.json"))
     args2 = json.load(open(os.path.join(b, "screen-select-angle5", "cand02.args.json")))
-    assert args2[args2.index("--design") + 1] == "0.6,1.0" and "x=1" in args2 and "dim=3" not in args2, args2
+    # [0.6, 1.0] is the run's fourth record: generation 1, index 1.
+    assert s["candidates"][2]["evaluation"] == "1:1", s["candidates"]
+    assert args2[args2.index("--evaluation") + 1] == "1:1" and "x=1" in args2 and "dim=3" not in args2, args2
     args3 = json.load(open(os.path.join(b, "screen-select-angle5", "3d.args.json")))
     assert args3[args3.index("--dim") + 1] == "3" and "fitness.robust.perturbations=8" not in args3, args3
     assert not os.path.exists(os.path.join(res, "keep", "seed1", "screen-select-angle5", "3d")), "known verdict"
