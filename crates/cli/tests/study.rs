@@ -3,7 +3,7 @@
 //! arguments gives; `--status` tells each run's and check's state; the checks run once, after
 //! their runs; two processes on one study never take the same run and together finish it; a run
 //! another process holds is skipped; a failed check is recorded and the study goes on; a second
-//! call on a finished study does nothing.
+//! call on a finished study does nothing; a check by the confirmed ranking takes best.toml.
 
 mod common;
 use common::*;
@@ -329,4 +329,49 @@ sets = ['objective="zdt1:6"', "generations=3", "popsize=8"]
         )),
         "{status}"
     );
+}
+
+/// `[verify] rank = "confirmed"` reaches the check: a multi-fidelity run's study check takes
+/// best.toml's design (the best confirmed), not the search's best, and says so in verify.json.
+#[test]
+fn a_study_check_by_the_confirmed_ranking_takes_best_toml() {
+    let d = tmp();
+    write_study(
+        d.path(),
+        r#"[[run]]
+study = "screened"
+preset = "thesis"
+seeds = [2]
+sets = [
+  "generations=4",
+  "popsize=4",
+  "scenario.duration_s=0.003",
+  'multi_fidelity={ dim = 2, top = 2, radius = 0.0, scenario = { fitness = { robust = { perturbations = 2, angle_deg = 30.0, aggregate = "worst" } } } }',
+]
+
+[verify]
+dim = 2
+top = 1
+rank = "confirmed"
+sets = ["duration_s=0.003"]
+"#,
+    );
+    run_ok(d.path(), &["study", "study.toml", "--workers", "2"]);
+    let run = d.path().join("screened/seed2");
+    let best = magevo_format::read_design(&run.join("best.toml")).unwrap();
+    let low = magevo_format::read_design(&run.join("best-low.toml")).unwrap();
+    assert_ne!(
+        best.magnetization, low.magnetization,
+        "the two fidelities should prefer different designs here"
+    );
+    let v = read_json(&run.join("verify/verify.json"));
+    assert_eq!(v["rank"], "confirmed", "{v:#}");
+    let first = v["designs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["rank"] == 1)
+        .unwrap();
+    let m: Vec<[f64; 2]> = serde_json::from_value(first["magnetization"].clone()).unwrap();
+    assert_eq!(m, best.magnetization, "{v:#}");
 }
