@@ -17,7 +17,8 @@ screen-2d-3d.py's table), so it is no test of the screen; the winners that the s
 another design are. The summary counts both, and how much 2D distance the screen cost.
 
 Every simulation is skipped when its summary.json exists, so a stopped call continues where it
-stopped; select.json is written last.
+stopped; select.json is written last. A run without a winner is screened on when a later call
+allows more candidates.
 
   python3 scripts/screen-select.py [--results results] [--out RESULTS/screen-2d-3d] [--angle 5]
       [--copies 8] [--max-candidates 12] [--filter TEXT ...] [--jobs 2] [--magevo target/release/magevo]
@@ -79,7 +80,10 @@ def select(a, run, reason3, dist3, sets):
     record = os.path.join(folder, "select.json")
     if os.path.exists(record):
         with open(record) as f:
-            return json.load(f)
+            done = json.load(f)
+        # A run without a winner is screened further when more candidates are allowed now.
+        if done["winner"] is not None or done["max_candidates"] >= a.max_candidates:
+            return done
     with open(os.path.join(run, "best.toml"), "rb") as f:
         best = tomllib.load(f)
     tried, winner = [], None

@@ -104,5 +104,12 @@ with tempfile.TemporaryDirectory() as tmp:
     # A second call simulates nothing again: the stand-in would fail on an existing folder.
     again = subprocess.run(cmd, capture_output=True, text=True)
     assert again.returncode == 0 and again.stdout == out, again.stderr
+    # Allowed a fourth candidate, the run without a winner is screened on (from its fourth) and
+    # finds one; the others are left as they were.
+    more = subprocess.run(cmd[:-1] + ["4"], capture_output=True, text=True)
+    assert more.returncode == 0, more.stderr
+    assert "runs without a winner in 4 designs: 0" in more.stdout, more.stdout
+    s = json.load(open(os.path.join(n, "screen-select-angle5", "select.json")))
+    assert s["winner"] == 3 and s["max_candidates"] == 4, s
 
 print("screen-select: ok")
