@@ -116,6 +116,12 @@ def select(a, run, reason3, dist3, sets):
     return content
 
 
+def preset(run):
+    """The preset the run searched at (run.json)."""
+    with open(os.path.join(run, "run.json")) as f:
+        return json.load(f).get("preset", "")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--results", default=os.path.join(ROOT, "results"))
@@ -139,7 +145,8 @@ def main():
         w = c["winner"]
         best_fit = c["candidates"][0]["search_fitness_mm"]
         rows.append(dict(
-            run=c["run"], best_3d=c["best_3d"]["reason"], screened=len(c["candidates"]),
+            run=c["run"], preset=preset(os.path.join(a.results, c["run"])),
+            best_3d=c["best_3d"]["reason"], screened=len(c["candidates"]),
             winner=("" if w is None else w),
             winner_search_mm=("" if w is None else c["candidates"][w]["search_fitness_mm"]),
             best_search_mm=best_fit,
@@ -169,6 +176,8 @@ def main():
         line("winners that are the run's best (their verdict helped choose the angle)", kept),
         line("winners the screen moved to another design (the test)", moved),
         line("all winners", kept + moved),
+        *[line(f"  moved, at the {p} preset", [r for r in moved if r["preset"] == p])
+          for p in sorted({r["preset"] for r in moved})],
         f"runs without a winner in {a.max_candidates} designs: {len(none)}  "
         + " ".join(r["run"] for r in none),
         (f"moved winners' search fitness / the best's: median {statistics.median(cost):.3f}, "

@@ -43,6 +43,8 @@ def run_dir(root, name, best, evaluations):
     os.makedirs(os.path.join(d, "verify"))
     with open(os.path.join(d, "config.resolved.toml"), "w") as f:
         f.write("[multi_fidelity]\ndim = 3\n")
+    with open(os.path.join(d, "run.json"), "w") as f:
+        json.dump({"preset": "code" if "bad" in name else "thesis"}, f)
     with open(os.path.join(d, "best.toml"), "w") as f:
         f.write(f"fitness_mm = 3.0\nvector = {best!r}\n")
     with open(os.path.join(d, "verify", "verify.json"), "w") as f:
@@ -85,6 +87,8 @@ with tempfile.TemporaryDirectory() as tmp:
     assert "winners that are the run's best (their verdict helped choose the angle): 1 of 1 fail in 3D (100.0%)  keep/seed1" in out, out
     assert "winners the screen moved to another design (the test): 1 of 2 fail in 3D (50.0%)  move-bad/seed1" in out, out
     assert "all winners: 2 of 3 fail in 3D (66.7%)" in out, out
+    assert "  moved, at the code preset: 1 of 1 fail in 3D (100.0%)  move-bad/seed1" in out, out
+    assert "  moved, at the thesis preset: 0 of 1 fail in 3D (0.0%)" in out, out
     assert "runs without a winner in 3 designs: 1  none/seed1" in out, out
     assert "median 0.617, range 0.400-0.833" in out, out
     s = json.load(open(os.path.join(b, "screen-select-angle5", "select.json")))
