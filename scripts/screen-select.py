@@ -9,8 +9,10 @@ of the search that passes it: the run's best first (its screen is screen-2d-3d.p
 RUN/screen-2d-angle<ANGLE>/), then the search's other distinct designs that completed, by their
 fitness in the search, at most --max-candidates of them, each screened in the scenario of the run's
 3D check into RUN/screen-select-angle<ANGLE>/cand<NN>/. The first that passes is simulated in 3D in
-that scenario (RUN/screen-select-angle<ANGLE>/3d/) unless it is the best, whose 3D verdict is known.
-RUN/screen-select-angle<ANGLE>/select.json records every candidate and the verdict.
+that scenario (RUN/screen-select-angle<ANGLE>/3d/) unless it is the best, whose 3D verdict is known,
+and screened once more on draws of its own (--fresh-seed), since screening designs until one passes
+favours lucky draws. RUN/screen-select-angle<ANGLE>/select.json records every candidate and the
+verdicts.
 
 Where the best passes, its 3D verdict helped choose ANGLE (the threshold was read off
 screen-2d-3d.py's table), so it is no test of the screen; the winners that the screen moved to
@@ -21,7 +23,7 @@ stopped; select.json is written last. A run without a winner is screened on when
 allows more candidates.
 
   python3 scripts/screen-select.py [--results results] [--out RESULTS/screen-2d-3d] [--angle 5]
-      [--copies 8] [--max-candidates 12] [--filter TEXT ...] [--jobs 2] [--magevo target/release/magevo]
+      [--copies 8] [--max-candidates 12] [--fresh-seed 1] [--filter TEXT ...] [--jobs 2] [--magevo target/release/magevo]
 """
 
 import argparse
@@ -83,7 +85,7 @@ def select(a, run, reason3, dist3, sets):
             done = json.load(f)
         # A run without a winner is screened further when more candidates are allowed now.
         if done["winner"] is not None or done["max_candidates"] >= a.max_candidates:
-            return done
+            return with_fresh(a, run, done, sets, record)
     with open(os.path.join(run, "best.toml"), "rb") as f:
         best = tomllib.load(f)
     tried, winner = [], None
@@ -110,6 +112,22 @@ def select(a, run, reason3, dist3, sets):
                    best_3d=dict(reason=reason3, distance_mm=dist3),
                    winner=winner, winner_3d=verdict, candidates=tried)
     os.makedirs(folder, exist_ok=True)
+    return with_fresh(a, run, content, sets, record)
+
+
+def with_fresh(a, run, content, sets, record):
+    """`content` with its winner screened again on draws of its own (`fitness.robust.seed` =
+    --fresh-seed; the first screen's are seed 0's), into RUN/screen-select-angle<ANGLE>/fresh-seed<S>/,
+    written to `record`. Screening designs until one passes favours one whose draws were lucky; a
+    second screen on other draws is the check that the pass was not luck."""
+    w = content["winner"]
+    if w is not None and content.get("fresh", {}).get("seed") != a.fresh_seed:
+        folder = os.path.dirname(record)
+        r = simulate(a, run, content["candidates"][w]["evaluation"],
+                     [*sets, f"fitness.robust.seed={a.fresh_seed}"], 2,
+                     os.path.join(folder, f"fresh-seed{a.fresh_seed}"), True)["robust"]
+        content["fresh"] = dict(seed=a.fresh_seed, worst_reason=r["worst_reason"],
+                                copies_mm=r["perturbation_fitness_mm"])
     with open(record + ".tmp", "w") as f:
         json.dump(content, f, indent=1)
     os.replace(record + ".tmp", record)
@@ -130,6 +148,8 @@ def main():
     p.add_argument("--copies", type=int, default=8)
     p.add_argument("--max-candidates", type=int, default=12,
                    help="designs screened per run, the best included; a run with none passing has no winner")
+    p.add_argument("--fresh-seed", type=int, default=1,
+                   help="the winner is screened again with fitness.robust.seed = this (other draws)")
     p.add_argument("--filter", action="append", default=[],
                    help="only runs whose name (e.g. cmaes-thesis/seed3) contains this; repeatable")
     p.add_argument("--jobs", type=int, default=2)
@@ -150,6 +170,7 @@ def main():
             winner=("" if w is None else w),
             winner_search_mm=("" if w is None else c["candidates"][w]["search_fitness_mm"]),
             best_search_mm=best_fit,
+            fresh=("" if w is None else "pass" if c["fresh"]["worst_reason"] == "completed" else "fail"),
             winner_3d=("" if w is None else c["winner_3d"]["reason"]),
             winner_3d_mm=("" if w is None else c["winner_3d"]["distance_mm"])))
     os.makedirs(a.out, exist_ok=True)
@@ -178,6 +199,10 @@ def main():
         line("all winners", kept + moved),
         *[line(f"  moved, at the {p} preset", [r for r in moved if r["preset"] == p])
           for p in sorted({r["preset"] for r in moved})],
+        line(f"moved winners that pass again on other draws (fitness.robust.seed={a.fresh_seed})",
+             [r for r in moved if r["fresh"] == "pass"]),
+        line("moved winners that fail on other draws", [r for r in moved if r["fresh"] == "fail"]),
+        line("all winners that pass again on other draws", [r for r in kept + moved if r["fresh"] == "pass"]),
         f"runs without a winner in {a.max_candidates} designs: {len(none)}  "
         + " ".join(r["run"] for r in none),
         (f"moved winners' search fitness / the best's: median {statistics.median(cost):.3f}, "

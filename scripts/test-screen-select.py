@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Tests scripts/screen-select.py on a made-up results folder with a stand-in for `magevo
 simulate`: the order in which a run's designs are screened (the best, then the search's distinct
-completed designs by fitness, each named by its evaluation), where the screening stops, which winners are simulated in 3D, the
-summary's counts, and that a second call simulates nothing again."""
+completed designs by fitness, each named by its evaluation), where the screening stops, which
+winners are simulated in 3D, the winner's second screen on other draws, the summary's counts, and
+that a second call simulates nothing again."""
 
 import json
 import os
@@ -28,7 +29,8 @@ else:
 os.makedirs(out)
 json.dump(args, open(out + ".args.json", "w"))
 if "fitness.robust.perturbations=8" in args:
-    ok = design[0] >= 0.5
+    # On other draws (a seed of its own) the design [0.6, 1.0] fails: its first pass was luck.
+    ok = design[0] >= 0.5 and not ("fitness.robust.seed=1" in args and design[0] == 0.6)
     s = {"robust": {"fitness_mm": 1.0 if ok else -20.0, "perturbation_fitness_mm": [1.0, 1.0 if ok else -20.0],
                     "worst_reason": "completed" if ok else "height"}}
 else:
@@ -90,10 +92,16 @@ with tempfile.TemporaryDirectory() as tmp:
     assert "  moved, at the code preset: 1 of 1 fail in 3D (100.0%)  move-bad/seed1" in out, out
     assert "  moved, at the thesis preset: 0 of 1 fail in 3D (0.0%)" in out, out
     assert "runs without a winner in 3 designs: 1  none/seed1" in out, out
+    assert "moved winners that pass again on other draws (fitness.robust.seed=1): 1 of 1 fail in 3D (100.0%)  move-bad/seed1" in out, out
+    assert "moved winners that fail on other draws: 0 of 1 fail in 3D (0.0%)" in out, out
+    assert "all winners that pass again on other draws: 2 of 2 fail in 3D (100.0%)  keep/seed1 move-bad/seed1" in out, out
     assert "median 0.617, range 0.400-0.833" in out, out
     s = json.load(open(os.path.join(b, "screen-select-angle5", "select.json")))
     assert [c["design"] for c in s["candidates"]] == [[0.1, 1.0], [0.2, 1.0], [0.6, 1.0]], s["candidates"]
     assert s["winner"] == 2 and s["winner_3d"]["reason"] == "completed", s
+    assert s["fresh"]["seed"] == 1 and s["fresh"]["worst_reason"] == "height", s
+    args_f = json.load(open(os.path.join(b, "screen-select-angle5", "fresh-seed1.args.json")))
+    assert args_f[args_f.index("--evaluation") + 1] == "1:1" and "fitness.robust.seed=1" in args_f, args_f
     # The best's screen is screen-2d-3d.py's folder; a later candidate is given by its values, and
     # the 3D check is the check's scenario without the screen's copies.
     assert os.path.exists(os.path.join(b, "screen-2d-angle5", "summary.json"))
