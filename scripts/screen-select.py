@@ -100,6 +100,8 @@ def select(a, run, reason3, dist3, sets):
         if r["worst_reason"] == "completed":
             winner = k
             break
+        if k > 0:
+            drop_trajectory(out)
     verdict = None
     if winner == 0:
         verdict = dict(reason=reason3, distance_mm=dist3, source="the run's own 3D check")
@@ -115,6 +117,15 @@ def select(a, run, reason3, dist3, sets):
     return with_fresh(a, run, content, sets, record)
 
 
+def drop_trajectory(out):
+    """Removes a screen's trajectory.csv (its design unperturbed) where no one reads it: a rejected
+    candidate's, and the second screen's, which repeats the winner's; summary.json keeps the
+    verdict, and is what a later call skips by."""
+    path = os.path.join(out, "trajectory.csv")
+    if os.path.exists(path):
+        os.remove(path)
+
+
 def with_fresh(a, run, content, sets, record):
     """`content` with its winner screened again on draws of its own (`fitness.robust.seed` =
     --fresh-seed; the first screen's are seed 0's), into RUN/screen-select-angle<ANGLE>/fresh-seed<S>/,
@@ -128,6 +139,7 @@ def with_fresh(a, run, content, sets, record):
                      os.path.join(folder, f"fresh-seed{a.fresh_seed}"), True)["robust"]
         content["fresh"] = dict(seed=a.fresh_seed, worst_reason=r["worst_reason"],
                                 copies_mm=r["perturbation_fitness_mm"])
+        drop_trajectory(os.path.join(folder, f"fresh-seed{a.fresh_seed}"))
     with open(record + ".tmp", "w") as f:
         json.dump(content, f, indent=1)
     os.replace(record + ".tmp", record)
