@@ -25,12 +25,12 @@ goes to RUN/screen-2d-angle<ANGLE>/ and is skipped when its summary.json exists.
 """
 
 import argparse
-import csv
 import json
 import os
 from concurrent.futures import ThreadPoolExecutor
 
-from walker_study import central_rise, distinct_checked_runs, read_trajectory, simulate_once
+from walker_study import (central_rise, distinct_checked_runs, read_trajectory, simulate_once,
+                          write_atomically, write_rows)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -74,13 +74,7 @@ def main():
                          copies_failed=sum(1 for c in copies if c < -1.0),
                          screen_mean_mm=r["fitness_mm"],
                          copies_mm=" ".join(f"{c:.4f}" for c in copies)))
-    # Each file is written beside its place and moved there, so none is ever half written.
-    points = os.path.join(a.out, f"points-angle{a.angle:g}.csv")
-    with open(points + ".tmp", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(points + ".tmp", points)
+    write_rows(os.path.join(a.out, f"points-angle{a.angle:g}.csv"), rows)
     holds = lambda r: r["outcome_3d"] == "completed"
     cases = {(s, h): [r for r in rows if r["screen"] == s and holds(r) == h]
              for s in ("pass", "fail") for h in (True, False)}
@@ -110,10 +104,7 @@ def main():
               [r for r in rows if inside(r)]),
         share("both", [r for r in passed if inside(r)]),
     ]
-    summary = os.path.join(a.out, f"summary-angle{a.angle:g}.txt")
-    with open(summary + ".tmp", "w") as f:
-        f.write("\n".join(lines) + "\n")
-    os.replace(summary + ".tmp", summary)
+    write_atomically(os.path.join(a.out, f"summary-angle{a.angle:g}.txt"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

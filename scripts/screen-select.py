@@ -27,14 +27,13 @@ allows more candidates.
 """
 
 import argparse
-import csv
 import json
 import os
 import statistics
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
 
-from walker_study import distinct_checked_runs, simulate_once
+from walker_study import distinct_checked_runs, simulate_once, write_atomically, write_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -140,9 +139,7 @@ def with_fresh(a, run, content, sets, record):
         content["fresh"] = dict(seed=a.fresh_seed, worst_reason=r["worst_reason"],
                                 copies_mm=r["perturbation_fitness_mm"])
         drop_trajectory(os.path.join(folder, f"fresh-seed{a.fresh_seed}"))
-    with open(record + ".tmp", "w") as f:
-        json.dump(content, f, indent=1)
-    os.replace(record + ".tmp", record)
+    write_atomically(record, json.dumps(content, indent=1))
     return content
 
 
@@ -186,12 +183,7 @@ def main():
             winner_3d=("" if w is None else c["winner_3d"]["reason"]),
             winner_3d_mm=("" if w is None else c["winner_3d"]["distance_mm"])))
     os.makedirs(a.out, exist_ok=True)
-    table = os.path.join(a.out, f"select-angle{a.angle:g}.csv")
-    with open(table + ".tmp", "w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=list(rows[0]))
-        wr.writeheader()
-        wr.writerows(rows)
-    os.replace(table + ".tmp", table)
+    write_rows(os.path.join(a.out, f"select-angle{a.angle:g}.csv"), rows)
     kept = [r for r in rows if r["winner"] == 0]
     moved = [r for r in rows if r["winner"] not in ("", 0)]
     none = [r for r in rows if r["winner"] == ""]
@@ -220,10 +212,7 @@ def main():
         (f"moved winners' search fitness / the best's: median {statistics.median(cost):.3f}, "
          f"range {min(cost):.3f}-{max(cost):.3f}" if cost else "no moved winners"),
     ]
-    summary = os.path.join(a.out, f"select-angle{a.angle:g}.txt")
-    with open(summary + ".tmp", "w") as f:
-        f.write("\n".join(lines) + "\n")
-    os.replace(summary + ".tmp", summary)
+    write_atomically(os.path.join(a.out, f"select-angle{a.angle:g}.txt"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

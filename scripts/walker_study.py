@@ -1,6 +1,6 @@
 """What the study scripts share: running `magevo simulate` once per output folder, reading a
-trajectory, the central segment's rise, the Spearman rank correlation, and the runs of results/
-whose best was checked in 3D.
+trajectory, the central segment's rise, the Spearman rank correlation, the runs of results/
+whose best was checked in 3D, and writing a file atomically.
 
 Imported by scripts/convergence.py, scripts/random-2d-3d.py, scripts/mo-front-3d.py,
 scripts/rise-2d-3d.py, scripts/screen-2d-3d.py, scripts/screen-select.py, scripts/flip-study.py and scripts/flip-snap.py (each run as `python3 scripts/NAME.py`, so this folder is on the path).
@@ -8,6 +8,7 @@ scripts/rise-2d-3d.py, scripts/screen-2d-3d.py, scripts/screen-select.py, script
 
 import csv
 import glob
+import io
 import json
 import os
 import subprocess
@@ -36,6 +37,24 @@ def simulate_once(args, out, nice=False):
             raise RuntimeError(f"{' '.join(map(str, args))} failed:\n{done.stderr.strip()}")
     with open(summary) as f:
         return json.load(f)
+
+
+def write_atomically(path, text):
+    """`text` into `path` by way of `path`.tmp, moved into place, so that the file is never half
+    written."""
+    tmp = f"{path}.tmp"
+    with open(tmp, "w", newline="") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def write_rows(path, rows):
+    """`rows` (dicts with the same keys, in order) as a CSV file with a header, atomically."""
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    write_atomically(path, buf.getvalue())
 
 
 def read_trajectory(path):
