@@ -129,8 +129,8 @@ struct SimulateArgs {
     design: Option<String>,
     /// With --run: the design of the run's evaluation of this generation and index
     /// (evaluations.jsonl), decoded by the run's encoding, with its searched keys.
-    #[arg(long, value_name = "GEN:INDEX", requires = "run", conflicts_with = "design",
-          value_parser = parse_evaluation)]
+    // That it needs --run and excludes --design is checked by the request, for every front end.
+    #[arg(long, value_name = "GEN:INDEX", value_parser = parse_evaluation)]
     evaluation: Option<(u64, usize)>,
     /// 2 or 3.
     #[arg(long)]

@@ -83,23 +83,23 @@ pub struct SimulationPlan {
 }
 
 impl SimulateRequest {
-    /// The design: the one asked for (a design, or an evaluation of the run), else the run's
-    /// best design.
-    fn design(&self) -> Result<Option<DesignInput>, RunError> {
-        match (self.evaluation, &self.run, &self.design) {
+    /// The design: the one asked for (a design, or an evaluation of the run, given with its
+    /// experiment), else the run's best design.
+    fn design(&self, run: Option<&(&Path, Experiment)>) -> Result<Option<DesignInput>, RunError> {
+        match (self.evaluation, run, &self.design) {
             (Some(_), _, Some(_)) => Err(RunError::Other(
                 "--evaluation and --design both name the design; give one".into(),
             )),
             (Some(_), None, None) => Err(RunError::Other(
                 "--evaluation names an evaluation of a run: give the run with --run".into(),
             )),
-            (Some((generation, index)), Some(run), None) => {
-                evaluation_design(run, generation, index).map(Some)
+            (Some((generation, index)), Some((run, exp)), None) => {
+                evaluation_design(run, exp, generation, index).map(Some)
             }
             (None, _, Some(d)) => Ok(Some(d.clone())),
-            (None, run, None) => Ok(run
-                .as_ref()
-                .map(|r| DesignInput::Arg(r.join("best.toml").display().to_string()))),
+            (None, run, None) => {
+                Ok(run.map(|(r, _)| DesignInput::Arg(r.join("best.toml").display().to_string())))
+            }
         }
     }
 
@@ -107,7 +107,12 @@ impl SimulateRequest {
     /// first: the scenario (the run's, the given one, or preset under file), the design's searched
     /// keys, `--dim`, `--duration`, then `--set`, which wins.
     pub fn resolve(&self) -> Result<SimulationPlan, RunError> {
-        let design = self.design()?;
+        // A run's experiment is read once: it gives the scenario and decodes an evaluation.
+        let run = match &self.run {
+            Some(r) => Some((r.as_path(), run_experiment(r)?)),
+            None => None,
+        };
+        let design = self.design(run.as_ref())?;
         // A design found with searched scenario keys (the field's frequency, say) is simulated
         // with their values, unless a flag or `--set` names the key again.
         let design_sets = match &design {
@@ -125,7 +130,7 @@ impl SimulateRequest {
             sets.push(set_real("duration_s", t));
         }
         sets.extend(self.sets.iter().cloned());
-        let scenario = self.scenario_with(&sets)?;
+        let scenario = self.scenario_with(&sets, run.as_ref())?;
         let segments = scenario.config.robot.segments;
         let (magnetization, design_label) = match design {
             Some(DesignInput::Arg(arg)) => parse_design(&arg, segments)?,
@@ -153,11 +158,21 @@ impl SimulateRequest {
         })
     }
 
-    /// The scenario with `sets` applied over its own layers.
-    fn scenario_with(&self, sets: &[String]) -> Result<Scenario, RunError> {
-        if let Some(run) = &self.run {
+    /// The scenario with `sets` applied over its own layers (a run's, given with its experiment).
+    fn scenario_with(
+        &self,
+        sets: &[String],
+        run: Option<&(&Path, Experiment)>,
+    ) -> Result<Scenario, RunError> {
+        if let Some((run, exp)) = run {
+            let Some(scenario) = &exp.scenario else {
+                return Err(RunError::Other(format!(
+                    "--run {}: a test-function run has no robot to simulate",
+                    run.display()
+                )));
+            };
             let source = format!("{} (simulate)", run.display());
-            return Ok(run_scenario(run)?.with_overrides(sets, &source)?);
+            return Ok(scenario.with_overrides(sets, &source)?);
         }
         match &self.scenario {
             Some(s) if sets.is_empty() && self.preset.is_none() => Ok(s.clone()),
@@ -213,31 +228,27 @@ pub fn steps_of_ms(ms: f64, dt: f64) -> Result<u64, RunError> {
     Ok(((ms * 1e-3 / dt).round() as u64).max(1))
 }
 
-/// The scenario a run directory's experiment optimized in.
-pub fn run_scenario(run: &Path) -> Result<Scenario, RunError> {
+/// The experiment of a `--run` directory.
+fn run_experiment(run: &Path) -> Result<Experiment, RunError> {
     if !run.join("config.resolved.toml").is_file() {
         return Err(RunError::Other(format!(
             "--run {}: not a run directory of `magevo optimize` (no config.resolved.toml)",
             run.display()
         )));
     }
-    resolved_experiment(run)?.scenario.ok_or_else(|| {
-        RunError::Other(format!(
-            "--run {}: a test-function run has no robot to simulate",
-            run.display()
-        ))
-    })
+    resolved_experiment(run)
 }
 
-/// The design of the search evaluation (`generation`, `index`) of `run` (a multi-fidelity run's
-/// confirmation, which shares them, is passed over), decoded by the run's design space: its
-/// magnetization and the values of its searched keys, labelled as best.toml's source is.
-pub fn evaluation_design(
+/// The design of the search evaluation (`generation`, `index`) of `run`, whose experiment is
+/// `exp` (a multi-fidelity run's confirmation, which shares them, is passed over), decoded by the
+/// run's design space: its magnetization and the values of its searched keys, labelled as
+/// best.toml's source is.
+fn evaluation_design(
     run: &Path,
+    exp: &Experiment,
     generation: u64,
     index: usize,
 ) -> Result<DesignInput, RunError> {
-    let exp = resolved_experiment(run)?;
     let Some(space) = exp.design_space() else {
         return Err(RunError::Other(format!(
             "--run {}: a test-function run has no design to simulate",
