@@ -29,20 +29,15 @@ import json
 import os
 from concurrent.futures import ThreadPoolExecutor
 
-from walker_study import (central_rise, distinct_checked_runs, read_trajectory, simulate_once,
+from walker_study import (central_rise, distinct_checked_runs, read_trajectory, simulate_run,
                           write_atomically, write_rows)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def screen(a, run, sets):
-    folder = os.path.join(run, f"screen-2d-angle{a.angle:g}")
-    args = [a.magevo, "simulate", "-q", "--threads", "1", "--run", run, "--dim", "2",
-            "--set", f"fitness.robust.perturbations={a.copies}",
-            "--set", f"fitness.robust.angle_deg={a.angle}"]
-    for s in sets:
-        args += ["--set", s]
-    return simulate_once(args, folder)["robust"]
+    return simulate_run(a.magevo, run, 2, os.path.join(run, f"screen-2d-angle{a.angle:g}"), sets,
+                        screen=(a.copies, a.angle))["robust"]
 
 
 def main():

@@ -33,7 +33,7 @@ import statistics
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
 
-from walker_study import distinct_checked_runs, simulate_once, write_atomically, write_rows
+from walker_study import distinct_checked_runs, simulate_run, write_atomically, write_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -59,21 +59,6 @@ def candidates(run, best):
     return out
 
 
-def simulate(a, run, which, sets, dim, out, screened):
-    """`magevo simulate` of the run's evaluation `which` ("GEN:INDEX", decoded by the run's
-    encoding; None: the run's best, as screen-2d-3d.py runs it) in the run's scenario with the 3D
-    check's `sets`, at `dim`, with the screen's copies when `screened`."""
-    args = [a.magevo, "simulate", "-q", "--threads", "1", "--run", run, "--dim", str(dim)]
-    if which is not None:
-        args += ["--evaluation", which]
-    if screened:
-        args += ["--set", f"fitness.robust.perturbations={a.copies}",
-                 "--set", f"fitness.robust.angle_deg={a.angle}"]
-    for s in sets:
-        args += ["--set", s]
-    return simulate_once(args, out)
-
-
 def select(a, run, reason3, dist3, sets):
     """Screens the run's candidates in order until one passes; that one in 3D. Returns select.json's
     content (and writes it)."""
@@ -92,7 +77,7 @@ def select(a, run, reason3, dist3, sets):
         # The best's screen is screen-2d-3d.py's: the same command, in the same folder.
         out = (os.path.join(run, f"screen-2d-angle{a.angle:g}") if k == 0
                else os.path.join(folder, f"cand{k:02d}"))
-        r = simulate(a, run, which, sets, 2, out, True)["robust"]
+        r = simulate_run(a.magevo, run, 2, out, sets, which, (a.copies, a.angle))["robust"]
         tried.append(dict(candidate=k, evaluation=which, search_fitness_mm=fit,
                           screen_worst_reason=r["worst_reason"],
                           screen_copies_mm=r["perturbation_fitness_mm"], design=design))
@@ -105,7 +90,7 @@ def select(a, run, reason3, dist3, sets):
     if winner == 0:
         verdict = dict(reason=reason3, distance_mm=dist3, source="the run's own 3D check")
     elif winner is not None:
-        s3 = simulate(a, run, tried[winner]["evaluation"], sets, 3, os.path.join(folder, "3d"), False)
+        s3 = simulate_run(a.magevo, run, 3, os.path.join(folder, "3d"), sets, tried[winner]["evaluation"])
         verdict = dict(reason=s3["termination_reason"], distance_mm=s3["distance_mm"],
                        source=os.path.relpath(os.path.join(folder, "3d"), a.results))
     content = dict(run=os.path.relpath(run, a.results), angle_deg=a.angle, copies=a.copies,
@@ -132,13 +117,12 @@ def with_fresh(a, run, content, sets, record):
     second screen on other draws is the check that the pass was not luck."""
     w = content["winner"]
     if w is not None and content.get("fresh", {}).get("seed") != a.fresh_seed:
-        folder = os.path.dirname(record)
-        r = simulate(a, run, content["candidates"][w]["evaluation"],
-                     [*sets, f"fitness.robust.seed={a.fresh_seed}"], 2,
-                     os.path.join(folder, f"fresh-seed{a.fresh_seed}"), True)["robust"]
+        out = os.path.join(os.path.dirname(record), f"fresh-seed{a.fresh_seed}")
+        r = simulate_run(a.magevo, run, 2, out, [*sets, f"fitness.robust.seed={a.fresh_seed}"],
+                         content["candidates"][w]["evaluation"], (a.copies, a.angle))["robust"]
         content["fresh"] = dict(seed=a.fresh_seed, worst_reason=r["worst_reason"],
                                 copies_mm=r["perturbation_fitness_mm"])
-        drop_trajectory(os.path.join(folder, f"fresh-seed{a.fresh_seed}"))
+        drop_trajectory(out)
     write_atomically(record, json.dumps(content, indent=1))
     return content
 

@@ -37,6 +37,7 @@ else:
     assert args[args.index("--dim") + 1] == "3", args
     s = {"termination_reason": "completed" if design[1] > 0 else "height", "distance_mm": 2.0}
 json.dump(s, open(os.path.join(out, "summary.json"), "w"))
+open(os.path.join(out, "trajectory.csv"), "w").write("t_s,seg4_z_mm\n0.0,1.0\n")
 '''
 
 
@@ -113,6 +114,10 @@ with tempfile.TemporaryDirectory() as tmp:
     assert args3[args3.index("--dim") + 1] == "3" and "fitness.robust.perturbations=8" not in args3, args3
     assert not os.path.exists(os.path.join(res, "keep", "seed1", "screen-select-angle5", "3d")), "known verdict"
     assert not os.path.exists(os.path.join(n, "screen-select-angle5", "cand03")), "stops at --max-candidates"
+    # Only the winner's unperturbed 2D run and the 3D one keep their trajectory.
+    has = lambda *p: os.path.exists(os.path.join(b, "screen-select-angle5", *p, "trajectory.csv"))
+    assert has("cand02") and has("3d"), "the winner's trajectories"
+    assert not has("cand01") and not has("fresh-seed1"), "a rejected candidate's, the repeat's"
     # A second call simulates nothing again: the stand-in would fail on an existing folder.
     again = subprocess.run(cmd, capture_output=True, text=True)
     assert again.returncode == 0 and again.stdout == out, again.stderr

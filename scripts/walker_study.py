@@ -1,6 +1,7 @@
 """What the study scripts share: running `magevo simulate` once per output folder, reading a
 trajectory, the central segment's rise, the Spearman rank correlation, the runs of results/
-whose best was checked in 3D, and writing a file atomically.
+whose best was checked in 3D, simulating a run's design (screened or not), and writing a file
+atomically.
 
 Imported by scripts/convergence.py, scripts/random-2d-3d.py, scripts/mo-front-3d.py,
 scripts/rise-2d-3d.py, scripts/screen-2d-3d.py, scripts/screen-select.py, scripts/flip-study.py and scripts/flip-snap.py (each run as `python3 scripts/NAME.py`, so this folder is on the path).
@@ -37,6 +38,23 @@ def simulate_once(args, out, nice=False):
             raise RuntimeError(f"{' '.join(map(str, args))} failed:\n{done.stderr.strip()}")
     with open(summary) as f:
         return json.load(f)
+
+
+def simulate_run(magevo, run, dim, out, sets=(), evaluation=None, screen=None):
+    """`magevo simulate` on one thread in run directory `run`'s scenario at `dim`, of the run's
+    best design or of its evaluation "GEN:INDEX" (decoded by the run's encoding), as `screen` =
+    (copies, angle in degrees) perturbed copies (`fitness.robust`) when given, with `sets` last;
+    into `out` by simulate_once. Returns the summary."""
+    args = [magevo, "simulate", "-q", "--threads", "1", "--run", run, "--dim", str(dim)]
+    if evaluation is not None:
+        args += ["--evaluation", evaluation]
+    if screen is not None:
+        copies, angle = screen
+        args += ["--set", f"fitness.robust.perturbations={copies}",
+                 "--set", f"fitness.robust.angle_deg={angle}"]
+    for s in sets:
+        args += ["--set", s]
+    return simulate_once(args, out)
 
 
 def write_atomically(path, text):
