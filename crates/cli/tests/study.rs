@@ -284,6 +284,10 @@ fn a_bad_study_file_is_refused_naming_the_key() {
             "[[run]]\nstudy = \"a\"\nseeds = [1]\n[[simulate]]\nfolder = \"long-x\"\nduration_s = 0.0\n",
             "simulate[0].duration_s",
         ),
+        (
+            "[[run]]\nstudy = \"a\"\nseeds = [1]\n[verify]\nrank = \"best\"\n",
+            "unknown rank \"best\": search or confirmed",
+        ),
     ] {
         write_study(d.path(), body);
         let e = run_err(d.path(), &["study", "study.toml"]);

@@ -15,9 +15,10 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-/// Which of a run's designs a verification ranks.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+/// Which of a run's designs a verification ranks. A study file reads it by [`Rank::name`], as
+/// the command line does.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(try_from = "String")]
 pub enum Rank {
     /// The search's own evaluations, by the fitness the search gave them (the confirmations of a
     /// multi-fidelity run left out, so that one fidelity is ranked).
@@ -36,6 +37,13 @@ impl Rank {
             Rank::Search => "search",
             Rank::Confirmed => "confirmed",
         }
+    }
+}
+
+impl TryFrom<String> for Rank {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
     }
 }
 
